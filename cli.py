@@ -822,6 +822,19 @@ def reconstruct(
         float, typer.Option(help="RANSAC inlier threshold (Sampson distance), px.")
     ] = 1.0,
     seed: Annotated[int, typer.Option(help="RANSAC random seed.")] = 0,
+    max_features: Annotated[
+        int, typer.Option(help="SIFT: keep the strongest N keypoints per image; 0 keeps all.")
+    ] = 0,
+    contrast_threshold: Annotated[
+        float, typer.Option(help="SIFT contrast threshold (OpenCV's); lower finds more.")
+    ] = 0.04,
+    first_octave: Annotated[
+        int,
+        typer.Option(
+            help="SIFT's first octave: -1 upsamples 2× (finest keypoints), 0 starts at full "
+            "resolution (~4× faster; enough on large street images, not on small objects)."
+        ),
+    ] = -1,
     check: Annotated[
         str | None,
         typer.Option(help="'pycolmap': also run pycolmap on the same matches and compare."),
@@ -838,13 +851,18 @@ def reconstruct(
     force: ForceOpt = False,
 ) -> None:
     """Two-view reconstruction: SIFT, normalized 8-point + RANSAC, R and t, Eq. 4 points."""
-    from quadavoid.recon import ReconstructionError, TwoViewOptions
+    from quadavoid.recon import FeatureOptions, ReconstructionError, TwoViewOptions
     from quadavoid.recon.run import pairs_from_spec, parse_triple, reconstruct_scene
 
     if check not in (None, "pycolmap"):
         raise ReconstructionError(f"--check supports only 'pycolmap', got {check!r}")
     try:
         options = TwoViewOptions(method=method, max_error_px=max_error, seed=seed)
+        feature_options = FeatureOptions(
+            max_features=max_features,
+            contrast_threshold=contrast_threshold,
+            first_octave=first_octave,
+        )
     except ValueError as exc:
         raise ReconstructionError(str(exc)) from None
     att, pos = parse_triple(attitude, "--attitude"), parse_triple(position, "--position")
@@ -862,6 +880,7 @@ def reconstruct(
             pairs=pairs,
             step=step,
             options=options,
+            feature_options=feature_options,
             baseline_m=baseline,
             attitude_deg=att,
             position_m=pos,
@@ -932,6 +951,111 @@ def _print_reconstruction(doc: dict[str, Any]) -> None:
         console.print(f"wrote {len(doc['files']['pairs'])} point clouds and COLMAP models")
     if doc.get("rerun"):
         console.print(f"wrote {doc['rerun']}")
+
+
+# ---------------------------------------------------------------------------------------------
+# view: open a recording in rerun's viewer
+# ---------------------------------------------------------------------------------------------
+
+
+def viewer_argv(
+    exe: Path, recording: Path, web: bool, bind: str, port: int, grpc_port: int
+) -> list[str]:
+    """The rerun CLI call for ``quadavoid view`` (its servers bound to ``bind`` only)."""
+    if not web:
+        return [str(exe), str(recording)]
+    return [
+        str(exe),
+        "--web-viewer",
+        "--bind",
+        bind,
+        "--web-viewer-port",
+        str(port),
+        "--port",
+        str(grpc_port),
+        str(recording),
+    ]
+
+
+def _check_recording(path: Path) -> None:
+    from quadavoid.errors import InputError
+
+    if not path.is_file():
+        raise InputError(f"no recording at {path}")
+    with open(path, "rb") as fh:
+        magic = fh.read(4)
+    if not magic.startswith(b"RRF"):  # rerun's file header: RRF0, RRF1, RRF2, …
+        raise InputError(f"{path} is not a rerun recording (.rrd): it has no RRF header")
+
+
+def _check_port_free(bind: str, port: int, option: str) -> None:
+    import socket
+
+    from quadavoid.errors import InputError
+
+    with socket.socket(socket.AF_INET6 if ":" in bind else socket.AF_INET) as sock:
+        try:
+            sock.bind((bind, port))
+        except OSError as exc:
+            raise InputError(
+                f"cannot listen on {bind}:{port} ({exc.strerror}); choose another {option}"
+            ) from None
+
+
+@app.command(
+    epilog="Examples:\n\n"
+    "  quadavoid view rec/pair.rrd\n\n"
+    "  quadavoid view demo_flight/flight.rrd --web --port 9090\n\n"
+    "The native viewer needs a display; --web serves rerun's web viewer on --bind (127.0.0.1 by "
+    "default, never all interfaces unless asked) and prints the address to open. Ctrl-C stops it.",
+)
+@cli_errors
+def view(
+    recording: Annotated[
+        Path,
+        typer.Argument(
+            help="A .rrd file from 'reconstruct --rerun' or 'fly --rerun'.", show_default=False
+        ),
+    ],
+    web: Annotated[
+        bool, typer.Option("--web", help="Serve the web viewer instead of opening a window.")
+    ] = False,
+    bind: Annotated[str, typer.Option(help="Address the web viewer listens on.")] = "127.0.0.1",
+    port: Annotated[int, typer.Option(help="HTTP port of the web viewer.")] = 9090,
+    grpc_port: Annotated[
+        int, typer.Option(help="Port of rerun's data server the web viewer reads from.")
+    ] = 9876,
+) -> None:
+    """Open a recording (images, keypoints, cameras, clouds, flights) in rerun's viewer."""
+    import os
+    import subprocess
+
+    from quadavoid.deps import rerun_viewer_binary
+    from quadavoid.errors import InputError
+
+    _check_recording(recording)
+    exe = rerun_viewer_binary()
+    if web:
+        for p, option in ((port, "--port"), (grpc_port, "--grpc-port")):
+            if not 0 < p < 65536:
+                raise InputError(f"{option} must be a port number in 1..65535, got {p}")
+        if port == grpc_port:
+            raise InputError("--port and --grpc-port must differ")
+        _check_port_free(bind, port, "--port")
+        _check_port_free(bind, grpc_port, "--grpc-port")
+        host = f"[{bind}]" if ":" in bind else bind
+        err_console.print(f"serving the web viewer at http://{host}:{port} (Ctrl-C stops it)")
+    elif sys.platform.startswith("linux") and not (
+        os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+    ):
+        raise InputError("no display for the native viewer (DISPLAY is unset): use --web")
+    argv = viewer_argv(exe, recording, web, bind, port, grpc_port)
+    try:
+        code = subprocess.call(argv)
+    except KeyboardInterrupt:
+        code = 0
+    if code != 0:
+        raise typer.Exit(code=code)
 
 
 def main() -> None:

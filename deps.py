@@ -8,6 +8,8 @@ surfacing a loader traceback.
 from __future__ import annotations
 
 import importlib
+import sys
+from pathlib import Path
 from types import ModuleType
 
 from quadavoid.errors import DependencyError
@@ -52,3 +54,21 @@ def import_rerun() -> ModuleType:
         raise DependencyError(
             f"rerun-sdk failed to import ({exc}); reinstall it with 'pip install rerun-sdk'"
         ) from exc
+
+
+def rerun_viewer_binary() -> Path:
+    """The rerun viewer executable that ships inside the rerun-sdk wheel (its ``rerun`` CLI)."""
+    try:
+        module = importlib.import_module("rerun_cli")
+    except ImportError as exc:
+        raise DependencyError(
+            f"the rerun viewer is missing ({exc}); reinstall it with 'pip install rerun-sdk'"
+        ) from exc
+    exe = Path(module.__file__).parent / (
+        "rerun.exe" if sys.platform.startswith("win") else "rerun"
+    )
+    if not exe.is_file():
+        raise DependencyError(
+            f"the rerun viewer binary {exe} is missing; reinstall it with 'pip install rerun-sdk'"
+        )
+    return exe

@@ -1,6 +1,6 @@
 """Two-view reconstruction: accuracy and speed against OpenCV and pycolmap, measured in one run.
 
-    python benchmarks/bench_recon.py            # everything (~3 min on 2 busy cores)
+    python benchmarks/bench_recon.py            # everything (~5 min on 2 busy cores)
     python benchmarks/bench_recon.py --quick    # every 4th pair, fewer timing repeats
 
 Accuracy (consecutive pairs of the shared KITTI chunk and templeRing, errors against ground
@@ -10,7 +10,11 @@ references again on ANCHORS.md's ratio-only matches (to show the anchors are rep
 pycolmap's own pipeline (its SIFT, matcher, estimate_calibrated_two_view_geometry) on KITTI.
 
 Speed: RANSAC on 1000 synthetic correspondences (0.5 px noise; 20 % and 30 % outliers), and a
-whole pair along the KITTI sequence with each frame's features computed once.
+whole pair along the KITTI sequence with each frame's features computed once, at both SIFT
+first octaves, each against pycolmap's pipeline with its SIFT at the same first octave: 0 (the
+speed setting: full resolution, keypoints of scale >= 1.6 px; ``pair_ms``) and -1 (both
+libraries' default, the image doubled first; ``pair_ms_first_octave_m1``). The accuracy of
+each setting is printed beside its time.
 
 The last stdout line is one JSON object with all figures.
 """
@@ -37,6 +41,7 @@ import numpy as np  # noqa: E402
 from quadavoid.deps import import_pycolmap  # noqa: E402
 from quadavoid.recon import (  # noqa: E402
     EightPointEstimator,
+    FeatureOptions,
     MatchOptions,
     RansacOptions,
     TwoViewOptions,
@@ -77,23 +82,25 @@ def _errors(R, t, R_gt, t_gt):
     return rotation_error_deg(R, R_gt), translation_direction_error_deg(t, t_gt)
 
 
-def accuracy(seq, step: int, with_pipeline: bool) -> dict:
+def accuracy(seq, step: int, with_pipeline: bool, first_octave: int = -1) -> dict:
     cam = seq.camera
     pairs = range(0, len(seq.paths) - 1, step)
     feats: dict[int, object] = {}
     sift_s = {}
+    fopt = FeatureOptions(first_octave=first_octave)
 
     def feat(i):
         if i not in feats:
+            image = seq.image(i)  # decoding is not timed, for either library
             tic = time.perf_counter()
-            feats[i] = extract_features(seq.image(i))
+            feats[i] = extract_features(image, fopt)
             sift_s[i] = time.perf_counter() - tic
         return feats[i]
 
     methods = [*OURS, "opencv", "pycolmap", "opencv_anchor_protocol", "pycolmap_anchor_protocol"]
     if with_pipeline:
         methods += ["pycolmap_pipeline", "pycolmap_pipeline_E_forced"]
-        pipe = PycolmapPipeline(cam)
+        pipe = PycolmapPipeline(cam, first_octave=first_octave)
         pfeats: dict[int, object] = {}
         psift_s = {}
     rows = {m: {"rot": [], "trans": [], "failed": 0, "time_s": []} for m in methods}
@@ -129,8 +136,9 @@ def accuracy(seq, step: int, with_pipeline: bool) -> dict:
         if with_pipeline:
             for k in (i, i + 1):
                 if k not in pfeats:
+                    image = seq.image(k)
                     tic = time.perf_counter()
-                    pfeats[k] = pipe.extract(seq.image(k))
+                    pfeats[k] = pipe.extract(image)
                     psift_s[k] = time.perf_counter() - tic
             ref = pipe.two_view(pfeats[i], pfeats[i + 1])
             est["pycolmap_pipeline"] = (ref.R, ref.t, ref.time_s)
@@ -148,7 +156,7 @@ def accuracy(seq, step: int, with_pipeline: bool) -> dict:
                 row["trans"].append(b)
         if est["ours_refined"][0] is not None and est["pycolmap"][0] is not None:
             rot_diff_pc.append(rotation_error_deg(est["ours_refined"][0], est["pycolmap"][0]))
-    out = {"pairs": len(pairs)}
+    out = {"pairs": len(pairs), "first_octave": first_octave}
     for name, row in rows.items():
         n_ok = len(row["rot"])
         # failures counted as 180° for a percentile over all pairs (a failure is never "good")
@@ -166,6 +174,7 @@ def accuracy(seq, step: int, with_pipeline: bool) -> dict:
     if with_pipeline:
         out["pycolmap_pair_ms"] = 1e3 * float(np.median(pc_pair_s))
     out["sift_ms"] = 1e3 * float(np.median(list(sift_s.values())))
+    out["features_per_frame"] = float(np.median([len(f) for f in feats.values()]))
     return out
 
 
@@ -267,17 +276,21 @@ def main() -> None:
     def log(*a):
         print(*a, flush=True)
 
-    for key, loader, folder, pipeline in (
-        ("kitti", load_kitti_chunk, "kitti_odometry_07_frames0000-0059", True),
-        ("templeRing", load_middlebury, "middlebury_templeRing", False),
+    for key, loader, folder, pipeline, octave in (
+        ("kitti", load_kitti_chunk, "kitti_odometry_07_frames0000-0059", True, 0),
+        ("kitti_first_octave_m1", load_kitti_chunk, "kitti_odometry_07_frames0000-0059", True, -1),
+        ("templeRing", load_middlebury, "middlebury_templeRing", False, -1),
     ):
         path = DATA / folder
         if not path.is_dir():
             log(f"{key}: {path} not found, skipped")
             continue
-        acc = accuracy(loader(path), step, pipeline)
+        acc = accuracy(loader(path), step, pipeline, octave)
         result[key] = acc
-        log(f"\n== {key}: {acc['pairs']} consecutive pairs ==")
+        log(
+            f"\n== {key}: {acc['pairs']} consecutive pairs, SIFT first octave {octave} "
+            f"(ours {acc['features_per_frame']:.0f} keypoints/frame, {acc['sift_ms']:.1f} ms) =="
+        )
         for name, d in acc.items():
             if isinstance(d, dict) and "rot_deg" in d:
                 log(f"{name:28s} {_fmt(d)}")
@@ -303,13 +316,16 @@ def main() -> None:
         "pycolmap_ransac_ms": r30["pycolmap_estimate_fundamental_matrix"],
         "pycolmap_essential_ms": r30["pycolmap_estimate_essential_matrix_default"],
     }
+    for key, suffix in (("kitti", ""), ("kitti_first_octave_m1", "_first_octave_m1")):
+        if key in result:
+            k = result[key]
+            summary["pair_ms" + suffix] = k["pair_ms"]
+            summary["pycolmap_pair_ms" + suffix] = k.get("pycolmap_pair_ms")
+            if k.get("pycolmap_pair_ms"):
+                summary["speedup_vs_pycolmap" + suffix] = k["pycolmap_pair_ms"] / k["pair_ms"]
     if "kitti" in result:
-        k = result["kitti"]
-        summary["pair_ms"] = k["pair_ms"]
-        summary["pycolmap_pair_ms"] = k.get("pycolmap_pair_ms")
-        if k.get("pycolmap_pair_ms"):
-            summary["speedup_vs_pycolmap"] = k["pycolmap_pair_ms"] / k["pair_ms"]
-    for key in ("kitti", "templeRing"):
+        summary["pair_first_octave"] = result["kitti"]["first_octave"]
+    for key in ("kitti", "kitti_first_octave_m1", "templeRing"):
         if key in result:
             summary[key] = {
                 m: {

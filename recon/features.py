@@ -17,12 +17,18 @@ class FeatureOptions:
     max_features: int = 0  # keep the strongest N keypoints; 0 = all (OpenCV's nfeatures)
     contrast_threshold: float = 0.04  # OpenCV's default; lower finds more, weaker keypoints
     edge_threshold: float = 10.0  # Lowe's r; larger keeps more edge-like keypoints
+    # The pyramid's first octave, COLMAP's name: -1 (OpenCV's and COLMAP's default) doubles the
+    # image first (Lowe 2004 §3.3: about 4× more stable keypoints, ~4× the time); 0 starts at
+    # the image's own resolution, keypoints of scale ≥ 1.6 px only. See extract_features.
+    first_octave: int = -1
 
     def __post_init__(self) -> None:
         if self.max_features < 0:
             raise ValueError(f"max_features must be >= 0, got {self.max_features}")
         if self.contrast_threshold <= 0 or self.edge_threshold <= 0:
             raise ValueError("contrast_threshold and edge_threshold must be positive")
+        if self.first_octave not in (-1, 0):
+            raise ValueError(f"first_octave must be -1 or 0, got {self.first_octave}")
 
 
 @dataclass(frozen=True)
@@ -62,7 +68,14 @@ def as_gray(image: np.ndarray) -> np.ndarray:
 
 
 def extract_features(image: np.ndarray, options: FeatureOptions | None = None) -> Features:
-    """OpenCV SIFT keypoints and descriptors of one image (compute once per frame, reuse)."""
+    """OpenCV SIFT keypoints and descriptors of one image (compute once per frame, reuse).
+
+    OpenCV always starts its pyramid at octave -1 (the image upsampled 2×). ``first_octave=0``
+    is obtained by giving it the image area-averaged to half size: its octave -1 is then the
+    full-resolution grid, and the half image loses only what lies above half its Nyquist
+    frequency, which the σ = 1.6 px base blur of octave 0 removes anyway (gain at 0.25
+    cycles/px: exp(-2π²σ²f²) = 0.04). Keypoints are mapped back to full-resolution pixels.
+    """
     opt = options or FeatureOptions()
     gray = as_gray(image)
     sift = cv2.SIFT_create(
@@ -70,11 +83,20 @@ def extract_features(image: np.ndarray, options: FeatureOptions | None = None) -
         contrastThreshold=opt.contrast_threshold,
         edgeThreshold=opt.edge_threshold,
     )
+    scale = 1.0
+    if opt.first_octave == 0 and min(gray.shape) >= 2:
+        h, w = gray.shape
+        gray = cv2.resize(gray, (w // 2, h // 2), interpolation=cv2.INTER_AREA)
+        scale = 2.0
     kps, desc = sift.detectAndCompute(gray, None)
     if desc is None or len(kps) == 0:
         return Features(np.zeros((0, 2)), np.zeros((0, 128), np.float32), np.zeros(0))
     pts = np.array([k.pt for k in kps], dtype=np.float64)
     sizes = np.array([k.size for k in kps], dtype=np.float64)
+    if scale != 1.0:
+        # half-image pixel i covers full pixels 2i and 2i+1: centre 2i + 0.5
+        pts = scale * pts + 0.5 * (scale - 1.0)
+        sizes = scale * sizes
     return Features(pts, desc.astype(np.float32, copy=False), sizes)
 
 

@@ -75,7 +75,7 @@ def pycolmap_relative_pose(
 class PycolmapPipeline:
     """pycolmap's own CPU SIFT + matcher + calibrated two-view geometry, features cached."""
 
-    def __init__(self, camera: Any, max_num_features: int = 8192, first_octave: int = 0) -> None:
+    def __init__(self, camera: Any, max_num_features: int = 8192, first_octave: int = -1) -> None:
         from quadavoid.deps import import_pycolmap
 
         self.pycolmap = pycolmap = import_pycolmap()

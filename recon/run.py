@@ -16,6 +16,7 @@ import numpy as np
 
 from quadavoid.fileio import check_writable
 from quadavoid.recon.errors import ReconstructionError
+from quadavoid.recon.features import FeatureOptions
 from quadavoid.recon.sequence import PairReport, pairs_from_spec, reconstruct_sequence
 from quadavoid.recon.twoview import TwoViewOptions
 
@@ -40,6 +41,7 @@ def reconstruct_scene(
     pairs: str = "consecutive",
     step: int = 1,
     options: TwoViewOptions | None = None,
+    feature_options: FeatureOptions | None = None,
     baseline_m: float | None = None,
     attitude_deg: np.ndarray | None = None,
     position_m: np.ndarray | None = None,
@@ -66,6 +68,7 @@ def reconstruct_scene(
         scene.camera,
         frame_pairs,
         options=options,
+        feature_options=feature_options,
         T_world_from_cam=poses,
         baseline_m=baseline_m,
         attitude=attitude,
@@ -85,7 +88,11 @@ def reconstruct_scene(
         "ground_truth": poses is not None,
     }
     opt = options or TwoViewOptions()
+    fopt = feature_options or FeatureOptions()
     doc["options"] = {
+        "max_features": fopt.max_features,
+        "contrast_threshold": fopt.contrast_threshold,
+        "first_octave": fopt.first_octave,
         "method": opt.method,
         "estimator": opt.estimator,
         "max_error_px": opt.max_error_px,

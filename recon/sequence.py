@@ -160,7 +160,8 @@ def reconstruct_sequence(
             ftimes[k] = time.perf_counter() - tic
         return feats[k]
 
-    checker = _PycolmapCheck(camera, image) if check_pycolmap else None
+    fopt = feature_options or FeatureOptions()
+    checker = _PycolmapCheck(camera, image, fopt.first_octave) if check_pycolmap else None
     reports = []
     for i, j in pairs:
         f1, f2 = feature(i), feature(j)
@@ -194,14 +195,17 @@ def reconstruct_sequence(
 class _PycolmapCheck:
     """pycolmap on the same pair, compared with our pose, two ways: its
     ``estimate_essential_matrix`` on our matches, and its own pipeline (its SIFT, matcher and
-    ``estimate_calibrated_two_view_geometry``) on the images, features cached per frame."""
+    ``estimate_calibrated_two_view_geometry``) on the images, features cached per frame, its
+    SIFT started at the same first octave as ours."""
 
-    def __init__(self, camera: Any, image: Callable[[int], np.ndarray]) -> None:
+    def __init__(
+        self, camera: Any, image: Callable[[int], np.ndarray], first_octave: int = -1
+    ) -> None:
         from quadavoid.recon.reference import PycolmapPipeline
 
         self.camera = camera
         self.image = image
-        self.pipeline = PycolmapPipeline(camera)
+        self.pipeline = PycolmapPipeline(camera, first_octave=first_octave)
         self.feats: dict[int, Any] = {}
         self.feat_time: dict[int, float] = {}
 

@@ -159,6 +159,30 @@ def test_bad_input_is_one_red_line(tmp_path):
     assert_one_line_error(run(folder, "--camera", cam, "--check", "opencv"), "--check")
     assert_one_line_error(run(folder, "--camera", cam, "--attitude", "0,0,0"), "both")
     assert_one_line_error(run(folder, "--camera", cam, "--baseline", "-1"), "--baseline")
+    assert_one_line_error(run(folder, "--camera", cam, "--first-octave", "1"), "first_octave")
+    assert_one_line_error(run(folder, "--camera", cam, "--max-features", "-5"), "max_features")
+    assert_one_line_error(
+        run(folder, "--camera", cam, "--contrast-threshold", "0"), "contrast_threshold"
+    )
+
+
+@pytest.mark.data
+def test_feature_options_reach_sift_and_the_report(photo_folder):
+    folder, cam = photo_folder
+    docs = {}
+    for octave in ("-1", "0"):
+        result = run(folder, "--camera", cam, "--pairs", "0:1", "--first-octave", octave, "--json")
+        assert result.exit_code == 0, result.stderr
+        docs[octave] = json.loads(result.stdout)
+    assert docs["0"]["options"]["first_octave"] == 0
+    assert docs["-1"]["options"]["first_octave"] == -1
+    fine, coarse = docs["-1"]["pairs"][0], docs["0"]["pairs"][0]
+    assert coarse["status"] == fine["status"] == "ok"
+    assert coarse["num_matches"] < 0.6 * fine["num_matches"]  # octave -1's keypoints are gone
+    capped = run(folder, "--camera", cam, "--pairs", "0:1", "--max-features", "300", "--json")
+    doc = json.loads(capped.stdout)
+    assert doc["options"]["max_features"] == 300
+    assert doc["pairs"][0]["num_matches"] <= 300
 
 
 def camera_from_kitti_calib_like(w: int, h: int):

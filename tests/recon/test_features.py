@@ -7,13 +7,13 @@ import numpy as np
 import pytest
 
 from quadavoid.recon import ReconstructionError, extract_features, match_features
-from quadavoid.recon.features import MatchOptions, _match_opencv
+from quadavoid.recon.features import FeatureOptions, MatchOptions, _match_opencv
 
 
-def _texture(seed=0, size=(360, 480)):
+def _texture(seed=0, size=(360, 480), cell=8):
     rng = np.random.default_rng(seed)
     img = cv2.resize(
-        rng.integers(0, 255, (size[0] // 8, size[1] // 8), dtype=np.uint8),
+        rng.integers(0, 255, (size[0] // cell, size[1] // cell), dtype=np.uint8),
         size[::-1],
         interpolation=cv2.INTER_CUBIC,
     )
@@ -30,6 +30,36 @@ def test_shifted_image_matches_the_shift():
     good = np.all(np.abs(d - [-12, 7]) < 0.5, axis=1)
     assert len(m) > 150
     assert good.mean() > 0.98
+
+
+def test_first_octave_0_keypoints_are_in_full_resolution_pixels():
+    # The same texture at twice the resolution, detected from its octave 0 (half image inside
+    # OpenCV's octave -1), must give the original's octave -1 keypoints at 2x + 0.5 (the pixel
+    # centre map of a 2× enlargement), same sizes ×2 and the same descriptors.
+    img = _texture(3)
+    big = cv2.resize(img, (2 * img.shape[1], 2 * img.shape[0]), interpolation=cv2.INTER_LINEAR)
+    small = extract_features(img)
+    large = extract_features(big, FeatureOptions(first_octave=0))
+    m = match_features(small, large)
+    assert len(m) > 0.5 * min(len(small), len(large))
+    d = large.keypoints[m[:, 1]] - (2.0 * small.keypoints[m[:, 0]] + 0.5)
+    assert np.median(np.abs(d)) < 0.1
+    ratio = large.sizes[m[:, 1]] / small.sizes[m[:, 0]]
+    assert abs(np.median(ratio) - 2.0) < 0.05
+
+
+def test_first_octave_0_recovers_a_shift_and_is_cheaper():
+    img = _texture(4, size=(480, 640))
+    shifted = np.roll(img, (9, -5), axis=(0, 1))
+    opt = FeatureOptions(first_octave=0)
+    f1, f2 = extract_features(img, opt), extract_features(shifted, opt)
+    m = match_features(f1, f2)
+    d = f2.keypoints[m[:, 1]] - f1.keypoints[m[:, 0]]
+    assert np.mean(np.all(np.abs(d - [-5, 9]) < 0.5, axis=1)) > 0.97
+    fine = _texture(5, size=(480, 640), cell=2)  # detail at 2 px: octave -1's scales
+    assert len(extract_features(fine, opt)) < 0.2 * len(extract_features(fine))
+    with pytest.raises(ValueError, match="first_octave"):
+        FeatureOptions(first_octave=1)
 
 
 def test_dense_matching_equals_opencv_bfmatcher():

@@ -13,7 +13,13 @@ import functools
 import numpy as np
 import pytest
 
-from quadavoid.recon import TwoViewOptions, estimate_two_view, extract_features, match_features
+from quadavoid.recon import (
+    FeatureOptions,
+    TwoViewOptions,
+    estimate_two_view,
+    extract_features,
+    match_features,
+)
 from quadavoid.recon.evaluation import load_kitti_chunk, load_middlebury
 from quadavoid.recon.metrics import rotation_error_deg, translation_direction_error_deg
 from quadavoid.recon.reference import opencv_relative_pose, pycolmap_relative_pose
@@ -30,16 +36,17 @@ def _sequence(folder: str):
 
 
 @functools.cache
-def _frame_features(folder: str, i: int):
-    return extract_features(_sequence(folder).image(i))  # once per frame, shared by its pairs
+def _frame_features(folder: str, i: int, first_octave: int = -1):
+    # once per frame, shared by its pairs
+    return extract_features(_sequence(folder).image(i), FeatureOptions(first_octave=first_octave))
 
 
-def _evaluate(folder, pairs, methods=("refined", "opencv", "pycolmap")):
+def _evaluate(folder, pairs, methods=("refined", "opencv", "pycolmap"), first_octave=-1):
     seq = _sequence(str(folder))
 
     class _Feats:
         def __getitem__(self, i):
-            return _frame_features(str(folder), i)
+            return _frame_features(str(folder), i, first_octave)
 
     feats = _Feats()
     cam = seq.camera
@@ -90,6 +97,21 @@ def test_kitti_subset_beats_opencv_and_pycolmap(dataset):
         assert _med(ours, "rot") < _med(ref, "rot")
         assert _med(ours, "trans") < _med(ref, "trans")
         assert _p90(ours, "trans") < _p90(ref, "trans")
+
+
+def test_kitti_first_octave_0_all_pairs_meets_the_bars(dataset):
+    # SIFT from the full-resolution octave (~4× faster, the benchmark's speed setting): on
+    # 1226×370 street frames it keeps the accuracy bars, still ahead of both references
+    errs = _evaluate(dataset(KITTI), range(59), first_octave=0)
+    ours, cv, pc = errs["refined"], errs["opencv"], errs["pycolmap"]
+    assert ours["failed"] == 0
+    assert _med(ours, "rot") <= 0.05  # measured 0.027°
+    assert _med(ours, "trans") <= 1.5  # measured 0.68°
+    assert _p90(ours, "trans") <= 4.0  # measured 1.69°
+    assert max(ours["trans"]) < 5.0  # measured 3.4°
+    for ref in (cv, pc):
+        assert _med(ours, "rot") < _med(ref, "rot")
+        assert _med(ours, "trans") < _med(ref, "trans")
 
 
 def test_temple_subset_beats_opencv_and_pycolmap(dataset):
