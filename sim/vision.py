@@ -216,7 +216,12 @@ class PointsVision:
         density: float = 6.0,  # keypoints per m² of obstacle face (SIFT finds ~this on texture)
         pixel_sigma: float = 0.5,  # px, detection noise per frame
         dropout: float = 0.2,  # fraction of visible keypoints not detected in a frame
-        min_points: int = 8,
+        # Fewest matched (then well-triangulated) keypoints that make a frame an estimate. The
+        # pose comes from the odometry, not from the matches, so the eight-point minimum does
+        # not apply; a thin pole shows only 3–7 keypoints inside the altitude slab, and a floor
+        # of 8 dropped exactly those frames (3 of the 200 seed-0 collisions). The zone's
+        # clustering (4 points within 1 m over the remembered frames) still rejects strays.
+        min_points: int = 3,
         min_baseline: float = 1.0,  # m back to the keyframe (see RenderVision for why)
         min_angle_deg: float = 1.0,  # ray angle below which a point's depth is dropped
         odometry: Odometry | None = None,
