@@ -7,8 +7,7 @@ Pipeline (one pass, plain arrays in and frozen dataclasses out):
 2. drop statistical outliers and split the rest into obstacles (DBSCAN);
 3. give each obstacle its vertical region: the convex hull of its points in the horizontal plane
    and its height range (the blue prisms of Fig. 10);
-4. keep the obstacles whose region meets the corridor R→T (inflated by a margin), or, when
-   asked, a shorter corridor along the heading (the way the vehicle flies while it avoids);
+4. keep the obstacles whose region meets the corridor R→T (inflated by a margin);
 5. the zone Z is the nearest kept obstacle plus every kept obstacle that overlaps it as seen
    from R (too close in bearing for the vehicle to pass between them);
 6. Fig. 4's geometry on Z: A (leftmost as seen from R), C (rightmost), B (nearest), d = |RB|,
@@ -41,14 +40,6 @@ class ZoneOptions:
     corridor_half_width_m: float = 1.5
     # "In or near" the corridor: an obstacle this far outside it still counts.
     corridor_margin_m: float = 0.5
-    # A second corridor, this long, along the heading (same width): while the vehicle turns
-    # round one obstacle it flies along its heading, not along R→T, and an obstacle in the way
-    # it is actually going counts even when it stands beside the line to the target. None (the
-    # default) keeps only the paper's corridor R→T. Measured in the closed loop (points vision,
-    # 3 × 200 campaign scenes, open ground) 5 m cut the fuzzy controller's collisions from 8 to
-    # 5 with a side-switch rule, but in the walled demo corridor (render vision) the walls
-    # enter the zone and the detour grows from 1.10× to 1.73×, so it is not the default.
-    heading_corridor_m: float | None = None
     # The corridor is a slab of the flight altitude ± this: points above or below it (floor,
     # ceiling, a low kerb) cannot be hit flying level, and clustered with an obstacle they
     # would merge it with the floor into one huge region. None keeps every height.
@@ -83,10 +74,9 @@ class ZoneOptions:
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise AvoidanceError(f"ZoneOptions.{name} must be finite and ≥ 0, got {v}")
-        for name in ("vertical_margin_m", "heading_corridor_m"):
-            v = getattr(self, name)
-            if v is not None and not (math.isfinite(v) and v > 0):
-                raise AvoidanceError(f"ZoneOptions.{name} must be > 0 or None, got {v}")
+        v = self.vertical_margin_m
+        if v is not None and not (math.isfinite(v) and v > 0):
+            raise AvoidanceError(f"ZoneOptions.vertical_margin_m must be > 0 or None, got {v}")
         if self.outlier_neighbors < 2 or self.cluster_min_points < 1:
             raise AvoidanceError("ZoneOptions: outlier_neighbors ≥ 2 and cluster_min_points ≥ 1")
         if self.backend not in BACKENDS:
@@ -258,13 +248,6 @@ def _corridor_frame(position: np.ndarray, target: np.ndarray) -> tuple[np.ndarra
     return u, left, length
 
 
-def _rectangle(r: np.ndarray, u: np.ndarray, length: float, half_width: float) -> np.ndarray:
-    """(4, 2) corners of the rectangle from ``r`` along unit ``u``, ``half_width`` each side."""
-    left = np.array([-u[1], u[0]])
-    return np.array([r + half_width * left, r - half_width * left,
-                     r + length * u - half_width * left, r + length * u + half_width * left])
-
-
 def _polygons_overlap(p: np.ndarray, q: np.ndarray) -> bool:
     """Separating-axis test for two convex polygons (or segments/points) given as (K, 2)."""
     axes = []
@@ -367,19 +350,12 @@ def obstacle_zone(
         obstacles.append(Obstacle(p, convex_hull_xy(p[:, :2]), float(p[:, 2].min()),
                                   float(p[:, 2].max())))
 
-    # 4. Corridor R→T as a rectangle in the horizontal plane, inflated by the margin (and the
-    #    shorter one along the heading).
+    # 4. Corridor R→T as a rectangle in the horizontal plane, inflated by the margin.
     w = options.corridor_half_width_m + options.corridor_margin_m
+    s_hi = length + options.corridor_margin_m
     r = position[:2]
-    rects = [_rectangle(r, u, length + options.corridor_margin_m, w)]
-    if options.heading_corridor_m is not None:
-        nose = np.array([math.cos(heading), math.sin(heading)])
-        rects.append(_rectangle(r, nose, options.heading_corridor_m, w))
-    in_corridor = tuple(
-        i
-        for i, ob in enumerate(obstacles)
-        if any(_polygons_overlap(ob.hull_xy, rect) for rect in rects)
-    )
+    rect = np.array([r + w * left, r - w * left, r + s_hi * u - w * left, r + s_hi * u + w * left])
+    in_corridor = tuple(i for i, ob in enumerate(obstacles) if _polygons_overlap(ob.hull_xy, rect))
     if not in_corridor:
         return Zone(tuple(obstacles), (), (), None)
 

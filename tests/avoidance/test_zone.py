@@ -152,24 +152,6 @@ def test_box_outside_the_corridor_is_ignored(engine):
     assert cmd.decision is Decision.FLY_TO_TARGET
 
 
-def test_box_on_the_heading_counts_though_beside_the_line_to_the_target(engine):
-    # Turning round something, the vehicle heads 60° left of R→T; a box 3 m along its nose
-    # stands 2.6–3.6 m beside the line to T, outside the paper's corridor, yet in its way.
-    heading = math.radians(60.0)
-    c = 3.0 * np.array([math.cos(heading), math.sin(heading)])
-    pts = box(c[0] - 0.5, c[0] + 0.5, c[1] - 0.5, c[1] + 0.5, z0=1.0, z1=3.0)
-    assert obstacle_zone(pts, R, heading, T).geometry is None  # the paper's corridor only
-    both = ZoneOptions(heading_corridor_m=5.0)
-    zone = obstacle_zone(pts, R, heading, T, both)
-    assert zone.in_corridor == (0,) and zone.geometry is not None
-    assert zone.geometry.d == pytest.approx(np.hypot(c[0] - 0.5, c[1] - 0.5), abs=1e-9)
-    # ... and not once the vehicle heads elsewhere, nor when the corridor is shorter
-    assert obstacle_zone(pts, R, math.radians(-60.0), T, both).geometry is None
-    assert obstacle_zone(pts, R, heading, T, ZoneOptions(heading_corridor_m=1.5)).geometry is None
-    with pytest.raises(AvoidanceError, match="heading_corridor_m"):
-        ZoneOptions(heading_corridor_m=0.0)
-
-
 def test_no_points_flies_to_target_on_the_target_bearing(engine):
     target = np.array([10.0, 10.0, 2.0])
     cmd = avoidance_command(np.zeros((0, 3)), R, 0.3, target, engine)
