@@ -14,6 +14,20 @@ class InputError(QuadavoidError):
     """A file or argument the user gave cannot be used (missing, unreadable, wrong shape)."""
 
 
+class OptionsError(QuadavoidError, ValueError):
+    """An options dataclass holds a value it cannot use.
+
+    Raised from ``__post_init__`` with the field's name and the value
+    (``baseline_m must be > 0, got -1``); :attr:`field` names the field so that the CLI can
+    name the flag it came from. Also a ``ValueError``, so callers that caught the old untyped
+    errors keep working.
+    """
+
+    def __init__(self, field: str, message: str):
+        super().__init__(f"{field} {message}")
+        self.field = field
+
+
 class OutputExistsError(QuadavoidError):
     """An output path already exists and overwriting it was not asked for."""
 

@@ -12,6 +12,8 @@ Every function takes a leading batch axis: angles of shape (..., ) give rotation
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -38,18 +40,74 @@ def rotation_from_euler(
     return R
 
 
-# Eq. 6's fixed mount R(−π/2, 0, −π/4): camera (OpenCV) axes in the body frame.
-R_BODY_FROM_CAM = rotation_from_euler(-np.pi / 2, 0.0, -np.pi / 4)
+# Eq. 6's fixed mount R(−π/2, 0, −π/4) as (φ, θ, ψ): the only place the mount angles appear.
+MOUNT_EULER_RAD = (-0.5 * math.pi, 0.0, -0.25 * math.pi)
+# Camera (OpenCV) axes in the body frame.
+R_BODY_FROM_CAM = rotation_from_euler(*MOUNT_EULER_RAD)
+# Yaw of the optical axis in the body frame: the camera looks this far left of body x (+45°).
+# A level vehicle with yaw ψ looks along the heading ψ + OPTICAL_AXIS_YAW_RAD. Derived from the
+# mount, so the jitted kernels (which import it as a constant) cannot disagree with it.
+OPTICAL_AXIS_YAW_RAD = math.atan2(R_BODY_FROM_CAM[1, 2], R_BODY_FROM_CAM[0, 2])
 
 
-def cam_from_body_pose(T_world_from_body: np.ndarray) -> np.ndarray:
-    """``T_world_from_cam`` (..., 4, 4) of the mounted camera given the body's pose (..., 4, 4).
+def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
+    """Wrap angles to [−π, π) (the short way round); broadcasts, returns a float for a float."""
+    w = np.mod(np.asarray(a, dtype=np.float64) + np.pi, 2.0 * np.pi) - np.pi
+    return float(w) if np.ndim(w) == 0 else w
 
-    The camera sits at the body origin (Eq. 6 adds only the body position).
-    """
+
+def heading_from_yaw(psi: np.ndarray | float) -> np.ndarray | float:
+    """Horizontal direction of the optical axis (rad, earth frame) of a level body with yaw ψ."""
+    return wrap_angle(np.asarray(psi, dtype=np.float64) + OPTICAL_AXIS_YAW_RAD)
+
+
+def yaw_from_heading(heading: np.ndarray | float) -> np.ndarray | float:
+    """The body yaw ψ that points the optical axis along ``heading`` (inverse of
+    :func:`heading_from_yaw`)."""
+    return wrap_angle(np.asarray(heading, dtype=np.float64) - OPTICAL_AXIS_YAW_RAD)
+
+
+def world_from_cam(T_world_from_body: np.ndarray) -> np.ndarray:
+    """``T_world_from_cam`` (..., 4, 4) of the mounted camera given ``T_world_from_body``
+    (..., 4, 4). The camera sits at the body origin (Eq. 6 adds only the body position)."""
     T = np.array(T_world_from_body, dtype=np.float64, copy=True)
     T[..., :3, :3] = T[..., :3, :3] @ R_BODY_FROM_CAM
     return T
+
+
+def base_from_cam(attitude: np.ndarray) -> np.ndarray:
+    """Eq. 6's rotation ``R_base_from_cam = R(φ, θ, ψ) · R(−π/2, 0, −π/4)``.
+
+    Args:
+        attitude: (..., 3) [φ roll, θ pitch, ψ yaw] of the body, radians.
+    Returns:
+        (..., 3, 3) rotations taking camera (OpenCV) vectors to the base (earth) frame.
+    """
+    att = np.asarray(attitude, dtype=np.float64)
+    if att.shape[-1:] != (3,):
+        raise ValueError(f"attitude must be (..., 3) [phi, theta, psi], got {att.shape}")
+    return rotation_from_euler(att[..., 0], att[..., 1], att[..., 2]) @ R_BODY_FROM_CAM
+
+
+def points_in_base_from_cam(
+    points_in_cam: np.ndarray, attitude: np.ndarray, position: np.ndarray
+) -> np.ndarray:
+    """Eq. 6: [X, Y, Z]ᵀ = R(φ, θ, ψ) · R(−π/2, 0, −π/4) · [x_w, y_w, z_w]ᵀ + [x_b, y_b, z_b]ᵀ.
+
+    Args:
+        points_in_cam: (N, 3) points in camera 1's frame (the reconstruction's "world"), metres.
+        attitude: (3,) [φ roll, θ pitch, ψ yaw] of the body at image 1, radians.
+        position: (3,) body position in the base (earth) frame, metres.
+    Returns:
+        (N, 3) points in the base frame.
+    """
+    pts = np.asarray(points_in_cam, dtype=np.float64)
+    if pts.ndim != 2 or pts.shape[1] != 3:
+        raise ValueError(f"points_in_cam must be (N, 3), got {pts.shape}")
+    pos = np.asarray(position, dtype=np.float64)
+    if pos.shape != (3,):
+        raise ValueError(f"position must be (3,), got {pos.shape}")
+    return pts @ base_from_cam(attitude).T + pos
 
 
 def pose_matrix(R: np.ndarray, t: np.ndarray) -> np.ndarray:

@@ -18,7 +18,7 @@ from quadavoid.calib.camera import write_camera_yaml
 from quadavoid.datasets.layout import atomic_dir, frame_record, write_scene_json
 from quadavoid.datasets.render import Renderer, RenderOptions
 from quadavoid.datasets.world import World
-from quadavoid.frames import cam_from_body_pose, pose_matrix, rotation_from_euler
+from quadavoid.frames import world_from_cam, pose_matrix, rotation_from_euler
 
 SYNTH_SPEED_M_S = 1.5  # timestamps as if flown at this speed (the paper's cruise is ~1-2 m/s)
 
@@ -30,7 +30,7 @@ def path_poses(world: World, frames: int | None = None) -> np.ndarray:
     positions = world.path.start + s[:, None] * (world.path.goal - world.path.start)
     R_world_from_body = rotation_from_euler(0.0, 0.0, world.path.yaw)
     T_body = pose_matrix(np.broadcast_to(R_world_from_body, (n, 3, 3)), positions)
-    return cam_from_body_pose(T_body)
+    return world_from_cam(T_body)
 
 
 def synthesize(
@@ -68,7 +68,7 @@ def synthesize(
             tmp,
             records,
             metric=True,
-            T_body_from_cam=cam_from_body_pose(np.eye(4)).tolist(),
+            T_body_from_cam=world_from_cam(np.eye(4)).tolist(),
             obstacles=[o.to_dict() for o in world.obstacles],
             provenance={
                 "source": "quadavoid synthetic",

@@ -24,7 +24,7 @@ from quadavoid.recon.features import (
     extract_features,
     match_features,
 )
-from quadavoid.recon.frames import (
+from quadavoid.frames import (
     R_BODY_FROM_CAM,
     base_from_cam,
     points_in_base_from_cam,

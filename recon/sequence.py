@@ -17,7 +17,7 @@ import numpy as np
 
 from quadavoid.recon.errors import ReconstructionError
 from quadavoid.recon.features import FeatureOptions, Features, MatchOptions, extract_features
-from quadavoid.recon.frames import points_in_base_from_cam
+from quadavoid.frames import points_in_base_from_cam
 from quadavoid.recon.metrics import (
     rotation_error_deg,
     summarize,

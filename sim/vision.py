@@ -25,7 +25,7 @@ import numpy as np
 from quadavoid.calib import Camera
 from quadavoid.datasets.world import Obstacle, World
 from quadavoid.frames import R_BODY_FROM_CAM, invert_pose, pose_matrix, rotation_from_euler
-from quadavoid.recon.frames import points_in_base_from_cam
+from quadavoid.frames import points_in_base_from_cam
 from quadavoid.recon.pose import projection_from_KRt, triangulate_linear
 
 

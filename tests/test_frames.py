@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 
 from quadavoid.frames import (
     R_BODY_FROM_CAM,
-    cam_from_body_pose,
+    world_from_cam,
     invert_pose,
     pose_matrix,
     rotation_from_euler,
@@ -58,7 +58,7 @@ def test_batched_rotation_equals_single():
 
 def test_level_body_at_zero_yaw_looks_along_the_diagonal():
     # The paper's A (0,0,3) → D (20,20,3) leg: with ψ = 0 the camera already faces D.
-    T_cam = cam_from_body_pose(pose_matrix(np.eye(3), [0, 0, 3]))
+    T_cam = world_from_cam(pose_matrix(np.eye(3), [0, 0, 3]))
     axis = T_cam[:3, :3] @ [0, 0, 1]
     np.testing.assert_allclose(axis, np.array([1, 1, 0]) / np.sqrt(2), atol=1e-15)
 

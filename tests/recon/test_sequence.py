@@ -73,7 +73,7 @@ def test_features_computed_once_per_frame_and_scale(monkeypatch):
 
 def test_eq6_on_reconstructed_points(scene_factory):
     from quadavoid.recon import estimate_two_view
-    from quadavoid.recon.frames import points_in_base_from_cam
+    from quadavoid.frames import points_in_base_from_cam
 
     s = scene_factory(n=200, noise_px=0.2)
     r = estimate_two_view(s.pixels1, s.pixels2, s.camera)

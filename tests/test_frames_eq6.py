@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from quadavoid.recon.frames import (
+from quadavoid.frames import (
     R_BODY_FROM_CAM,
     base_from_cam,
     points_in_base_from_cam,
