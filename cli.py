@@ -1,11 +1,20 @@
-"""The ``quadavoid`` command line: parse, call one library function, print.
+"""The ``quadavoid`` command line: map flags to options, call one action, render its report.
 
-Every command follows the same contract (OpenSfM's commands are the model):
+Every command follows the same contract (OpenSfM's commands are the model; the actions live in
+the packages: ``calib.actions``, ``recon.actions``, ``sim.actions``, ``avoidance.actions``,
+``datasets.actions``):
 
-* ``--help`` with examples; ``--json`` prints exactly one JSON object on stdout and nothing else;
-* human output is rich tables on stdout, progress bars on stderr;
-* any :class:`~quadavoid.errors.QuadavoidError` becomes one red line on stderr and exit code 2;
-* outputs are written atomically and never replace an existing file without ``--force``.
+* ``-h/--help`` with examples; ``--json`` prints exactly one JSON object on stdout (on failure
+  ``{"error": "..."}``) and nothing else;
+* human output on stdout, progress on stderr (a bar on a terminal, plain lines otherwise);
+* one error boundary (:func:`cli_errors`): bad input of any kind — our errors, unreadable or
+  unwritable paths, options out of range, files OpenCV or a parser cannot read — is one plain
+  line on stderr and exit code 2; Ctrl-C and SIGTERM exit 130 and 143 and leave nothing behind;
+  anything else is one line saying it is a bug (the traceback with ``--debug`` or
+  ``QUADAVOID_DEBUG=1``);
+* libraries' own chatter (libpng, libjpeg, OpenCV, pycolmap, pooch, warnings) stays off the
+  user's stderr unless ``-v/--verbose``;
+* outputs are published all at once and never replace an existing output without ``--force``.
 
 Heavy libraries are imported inside the commands so that ``quadavoid --help`` stays fast.
 """
@@ -15,16 +24,23 @@ from __future__ import annotations
 import contextlib
 import functools
 import json
+import logging
+import os
+import signal
 import sys
+import time
+import traceback
+import warnings
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, TypeVar
 
 import typer
 from rich.console import Console
 
-from quadavoid.errors import QuadavoidError
+from quadavoid import __version__
+from quadavoid.errors import OptionsError, OutputExistsError, QuadavoidError
 
 app = typer.Typer(
     name="quadavoid",
@@ -32,19 +48,52 @@ app = typer.Typer(
     "fly the fuzzy avoidance controller in simulation.",
     no_args_is_help=True,
     pretty_exceptions_enable=False,
-    add_completion=False,
     rich_markup_mode="rich",
+    context_settings={"help_option_names": ["-h", "--help"]},
 )
 
-console = Console()
-err_console = Console(stderr=True)
+console = Console(highlight=False)
+err_console = Console(stderr=True, highlight=False)
 
 F = TypeVar("F", bound=Callable[..., Any])
 
 
+@dataclass
+class _Settings:
+    """The global flags (``quadavoid -v fly …``), read by the boundary and the progress."""
+
+    verbose: bool = False
+    quiet: bool = False
+    debug: bool = False
+
+
+settings = _Settings()
+
+
+def _show_version(value: bool) -> None:
+    if value:
+        sys.stdout.write(f"quadavoid {__version__}\n")
+        raise typer.Exit()
+
+
 @app.callback()
-def _root() -> None:
+def _root(
+    verbose: Annotated[
+        bool, typer.Option("--verbose", "-v", help="Show the libraries' own log lines.")
+    ] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress on stderr.")] = False,
+    debug: Annotated[
+        bool, typer.Option("--debug", help="Show the traceback of an internal error.")
+    ] = False,
+    version: Annotated[
+        bool,
+        typer.Option("--version", callback=_show_version, is_eager=True, help="Print the version."),
+    ] = False,
+) -> None:
     """Monocular see-and-avoid for quadcopters."""
+    settings.verbose = verbose
+    settings.quiet = quiet
+    settings.debug = debug or os.environ.get("QUADAVOID_DEBUG", "") not in ("", "0")
 
 
 JsonOpt = Annotated[
@@ -53,21 +102,130 @@ JsonOpt = Annotated[
 ForceOpt = Annotated[bool, typer.Option("--force", help="Overwrite existing outputs.")]
 
 
-def cli_errors(fn: F) -> F:
-    """Turn library errors into one red line on stderr and exit code 2."""
+# ---------------------------------------------------------------------------------------------
+# the error boundary
+# ---------------------------------------------------------------------------------------------
 
-    @functools.wraps(fn)
-    def wrapper(*args: Any, **kwargs: Any) -> Any:
+
+class Terminated(BaseException):
+    """SIGTERM, raised in the main thread so that staged outputs are cleaned up on the way out."""
+
+
+def _on_sigterm(signum: int, frame: Any) -> None:
+    raise Terminated()
+
+
+def _one_line(text: Any) -> str:
+    return " ".join(str(text).split())
+
+
+def flag_name(field: str, flags: dict[str, str]) -> str:
+    """The flag an options field came from: the command's map, else ``--field-name``."""
+    return flags.get(field, "--" + field.replace("_", "-"))
+
+
+def _is_cv2_error(exc: BaseException) -> bool:
+    return type(exc).__module__.startswith("cv2") and type(exc).__name__ == "error"
+
+
+def describe_error(exc: BaseException, flags: dict[str, str]) -> str | None:
+    """The one-line message of an expected failure, or None for a bug."""
+    import tomllib
+
+    if isinstance(exc, OptionsError):
+        return f"{flag_name(exc.field, flags)} {_one_line(exc.detail)}"
+    if isinstance(exc, OutputExistsError):
+        return f"{_one_line(exc)}; pass --force to overwrite it"
+    if isinstance(exc, QuadavoidError):
+        return _one_line(exc)
+    if isinstance(exc, OSError):
+        where = " -> ".join(str(f) for f in (exc.filename, exc.filename2) if f is not None)
+        what = exc.strerror or _one_line(exc)
+        return f"{what}: {where}" if where else what
+    if _is_cv2_error(exc):
+        detail = getattr(exc, "err", None) or _one_line(exc)
+        return f"OpenCV cannot use the input: {_one_line(detail)}"
+    if isinstance(exc, tomllib.TOMLDecodeError):
+        return f"invalid TOML: {_one_line(exc)}"
+    if isinstance(exc, json.JSONDecodeError):
+        return f"invalid JSON: {_one_line(exc)}"
+    if isinstance(exc, UnicodeDecodeError):
+        return f"not a text file ({exc.encoding} cannot decode it)"
+    return None
+
+
+def _write_error(line: str, json_out: bool) -> None:
+    if json_out:
+        print_json({"error": line})
+    sys.stderr.write(f"error: {line}\n")
+    sys.stderr.flush()
+
+
+@contextlib.contextmanager
+def quiet_libraries() -> Iterator[None]:
+    """Keep Python-level chatter (warnings, pooch's and numba's loggers) off stderr unless
+    --verbose. Native libraries are silenced at the file-descriptor level by :func:`main`."""
+    if settings.verbose:
+        yield
+        return
+    loggers = [logging.getLogger(name) for name in ("pooch", "numba", "matplotlib", "PIL")]
+    levels = [lg.level for lg in loggers]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for lg in loggers:
+            lg.setLevel(logging.ERROR)
         try:
-            return fn(*args, **kwargs)
-        except QuadavoidError as exc:
-            message = " ".join(str(exc).split())  # one line, whatever the library wrote
-            err_console.print(
-                f"[bold red]error:[/bold red] {message}", highlight=False, soft_wrap=True
-            )
-            raise typer.Exit(code=2) from None
+            yield
+        finally:
+            for lg, level in zip(loggers, levels, strict=True):
+                lg.setLevel(level)
 
-    return wrapper  # type: ignore[return-value]
+
+def cli_errors(fn: F | None = None, *, flags: dict[str, str] | None = None) -> Any:
+    """The error boundary of one command (see the module doc); ``flags`` maps options fields
+    to the command's flags where the name differs (``{"noise_sigma": "--noise"}``)."""
+    flag_map = flags or {}
+
+    def decorate(fn: F) -> F:
+        @functools.wraps(fn)
+        def wrapper(*args: Any, **kwargs: Any) -> Any:
+            json_out = bool(kwargs.get("json_out", False))
+            with contextlib.suppress(ValueError):  # not the main thread: leave SIGTERM alone
+                signal.signal(signal.SIGTERM, _on_sigterm)
+            try:
+                with quiet_libraries():
+                    return fn(*args, **kwargs)
+            except typer.Exit:
+                raise
+            except KeyboardInterrupt:
+                _write_error("interrupted; nothing was written", json_out)
+                raise typer.Exit(code=130) from None
+            except Terminated:
+                _write_error("terminated; nothing was written", json_out)
+                raise typer.Exit(code=143) from None
+            except Exception as exc:
+                line = describe_error(exc, flag_map)
+                if line is not None:
+                    _write_error(line, json_out)
+                    raise typer.Exit(code=2) from None
+                if settings.debug:
+                    traceback.print_exc(file=sys.stderr)
+                _write_error(
+                    f"internal error, a bug in quadavoid ({type(exc).__name__}: "
+                    f"{_one_line(exc)}); run with --debug for the traceback",
+                    json_out,
+                )
+                raise typer.Exit(code=1) from None
+
+        return wrapper  # type: ignore[return-value]
+
+    return decorate(fn) if fn is not None else decorate
+
+
+def fail(message: str, *, json_out: bool = False, code: int = 2) -> typer.Exit:
+    """Write one error line and return the Exit to raise (``raise fail(...)``)."""
+    _write_error(message, json_out)
+    return typer.Exit(code=code)
 
 
 def print_json(obj: Any) -> None:
@@ -76,32 +234,140 @@ def print_json(obj: Any) -> None:
     sys.stdout.flush()
 
 
-@contextmanager
-def progress_bar(
-    description: str, total: int, *, enabled: bool = True
-) -> Iterator[Callable[..., None]]:
-    """Yield a ``step(advance=1, description=None)`` callback drawing a rich bar on stderr."""
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+# ---------------------------------------------------------------------------------------------
+# parsers: one per notation, used by every command
+# ---------------------------------------------------------------------------------------------
 
-    if not enabled:
-        yield lambda *a, **k: None
-        return
-    with Progress(
-        TextColumn("{task.description}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TimeElapsedColumn(),
-        console=err_console,
-        transient=True,
-    ) as progress:
-        task = progress.add_task(description, total=total)
 
-        def step(advance: int = 1, description: str | None = None) -> None:
-            progress.update(
-                task, advance=advance, description=description or progress.tasks[0].description
+def parse_pair(text: str, flag: str) -> tuple[int, int]:
+    """``"I:J"`` → (I, J): two frame indices, I < J."""
+    left, sep, right = text.partition(":")
+    try:
+        if not sep:
+            raise ValueError
+        i, j = int(left), int(right)
+    except ValueError:
+        raise fail(f"{flag} expects I:J (two frame indices), got {text!r}") from None
+    if i < 0 or j <= i:
+        raise fail(f"{flag} needs 0 <= I < J, got {text!r}")
+    return i, j
+
+
+def parse_floats(text: str | None, flag: str, n: int = 3) -> tuple[float, ...] | None:
+    """``"x,y,z"`` → n finite floats (None stays None)."""
+    if text is None:
+        return None
+    parts = text.split(",")
+    try:
+        values = tuple(float(p) for p in parts)
+    except ValueError:
+        values = ()
+    if len(values) != n or not all(v == v and abs(v) != float("inf") for v in values):
+        raise fail(f"{flag} expects {n} finite numbers separated by commas, got {text!r}")
+    return values
+
+
+def parse_assignments(text: str, flag: str, keys: tuple[str, ...]) -> dict[str, float]:
+    """``"d=3,theta=20"`` → {"d": 3.0, "theta": 20.0}: every key once, nothing else."""
+    values: dict[str, float] = {}
+    for part in text.split(","):
+        key, sep, raw = part.partition("=")
+        key = key.strip()
+        if not sep or key not in keys:
+            raise fail(f"{flag} expects {','.join(k + '=NUMBER' for k in keys)}, got {text!r}")
+        if key in values:
+            raise fail(f"{flag} gives {key} twice: {text!r}")
+        try:
+            values[key] = float(raw)
+        except ValueError:
+            raise fail(f"{flag}: {key}={raw.strip()!r} is not a number") from None
+    if set(values) != set(keys):
+        raise fail(f"{flag} needs {' and '.join(keys)}, got {text!r}")
+    return values
+
+
+# ---------------------------------------------------------------------------------------------
+# progress: a bar on a terminal, plain periodic lines otherwise
+# ---------------------------------------------------------------------------------------------
+
+
+class ProgressView:
+    """The ``progress(stage, done, total)`` callback the actions take, drawn on stderr."""
+
+    PLAIN_PERIOD_S = 15.0
+
+    def __init__(self, enabled: bool):
+        self.enabled = enabled and not settings.quiet
+        self.rich = None
+        self.tasks: dict[str, Any] = {}
+        self.started = time.monotonic()
+        self.last_line = -float("inf")
+
+    def __enter__(self) -> ProgressView:
+        if self.enabled and err_console.is_terminal:
+            from rich.progress import (
+                BarColumn,
+                MofNCompleteColumn,
+                Progress,
+                TextColumn,
+                TimeElapsedColumn,
+                TimeRemainingColumn,
             )
 
-        yield step
+            self.rich = Progress(
+                TextColumn("{task.description}"),
+                BarColumn(),
+                MofNCompleteColumn(),
+                TimeElapsedColumn(),
+                TextColumn("eta"),
+                TimeRemainingColumn(),
+                console=err_console,
+                transient=True,
+            )
+            self.rich.__enter__()
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        if self.rich is not None:
+            self.rich.__exit__(*exc)
+
+    def __call__(self, stage: str, done: int, total: int) -> None:
+        if not self.enabled:
+            return
+        if self.rich is not None:
+            if stage not in self.tasks:
+                self.tasks[stage] = self.rich.add_task(stage, total=total)
+            self.rich.update(self.tasks[stage], completed=done, total=total)
+            return
+        now = time.monotonic()
+        elapsed = now - self.started
+        # Silent for short work (a quick failure stays one line), then a line every period.
+        if elapsed < self.PLAIN_PERIOD_S or now - self.last_line < self.PLAIN_PERIOD_S:
+            return
+        self.last_line = now
+        eta = "" if done == 0 else f", eta {elapsed * (total - done) / done:.0f} s"
+        sys.stderr.write(f"{stage}: {done}/{total} ({elapsed:.0f} s{eta})\n")
+        sys.stderr.flush()
+
+    def step_callback(self, stage: str, total: int) -> Callable[..., None]:
+        """A callback counting calls (``on_frame=view.step_callback("frames", n)``)."""
+        count = [0]
+
+        def step(*_: Any) -> None:
+            count[0] += 1
+            self(stage, count[0], total)
+
+        return step
+
+
+@contextlib.contextmanager
+def progress_bar(description: str, total: int, *, enabled: bool = True) -> Iterator[Any]:
+    with ProgressView(enabled) as view:
+        yield view.step_callback(description, total)
+
+
+def progress_view(json_out: bool) -> ProgressView:
+    return ProgressView(enabled=not json_out)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -896,12 +1162,7 @@ def reconstruct(
         _print_reconstruction(doc)
     if doc["summary"]["pairs_ok"] == 0:
         reasons = sorted({p["reason"] for p in doc["pairs"]})
-        err_console.print(
-            f"[bold red]error:[/bold red] no pair could be reconstructed: {'; '.join(reasons)}",
-            highlight=False,
-            soft_wrap=True,
-        )
-        raise typer.Exit(code=1)
+        raise fail(f"no pair could be reconstructed: {'; '.join(reasons)}", code=1)
 
 
 def _print_reconstruction(doc: dict[str, Any]) -> None:
@@ -1058,9 +1319,55 @@ def view(
         raise typer.Exit(code=code)
 
 
-def main() -> None:
-    """Console-script entry point."""
-    app()
+# ---------------------------------------------------------------------------------------------
+# entry point
+# ---------------------------------------------------------------------------------------------
+
+
+def _silence_native_stderr() -> None:
+    """Point file descriptor 2 at /dev/null for the native libraries (libpng, libjpeg, OpenCV,
+    glog in pycolmap), while Python's ``sys.stderr`` keeps writing to the real stderr."""
+    try:
+        saved = os.dup(2)
+    except OSError:
+        return
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, 2)
+    os.close(devnull)
+    encoding = getattr(sys.stderr, "encoding", None) or "utf-8"
+    sys.stderr = open(saved, "w", buffering=1, encoding=encoding, errors="backslashreplace")
+
+
+def _click_exception_types() -> tuple[type[BaseException], type[BaseException]]:
+    """Click's ClickException and Abort as this Typer version ships them (vendored or not)."""
+    mro = typer.BadParameter.__mro__
+    click_exception = next(c for c in mro if c.__name__ == "ClickException")
+    return click_exception, typer.Abort
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Console-script entry point: one line and exit 2 for usage errors too."""
+    args = sys.argv[1:] if argv is None else argv
+    # Decided before parsing: the command's imports may already load chatty native libraries.
+    if not any(a in ("-v", "--verbose") for a in args):
+        _silence_native_stderr()
+    signal.signal(signal.SIGTERM, _on_sigterm)
+    click_exception, abort = _click_exception_types()
+    command = typer.main.get_command(app)
+    try:
+        code = command.main(args=args, prog_name="quadavoid", standalone_mode=False)
+    except click_exception as exc:
+        ctx = getattr(exc, "ctx", None)
+        hint = f" (see '{ctx.command_path} --help')" if ctx is not None else ""
+        sys.stderr.write(f"error: {_one_line(exc.format_message())}{hint}\n")
+        sys.exit(getattr(exc, "exit_code", 2) or 2)
+    except (KeyboardInterrupt, abort):
+        sys.stderr.write("error: interrupted\n")
+        sys.exit(130)
+    except Terminated:
+        sys.stderr.write("error: terminated\n")
+        sys.exit(143)
+    sys.exit(code if isinstance(code, int) else 0)
 
 
 if __name__ == "__main__":

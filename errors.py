@@ -1,7 +1,7 @@
 """Typed exceptions shared by every package.
 
 The library raises these with a message a user can act on; ``cli.py`` turns any of them into
-one red line on stderr and exit code 2. Each package subclasses :class:`QuadavoidError`
+one line on stderr and exit code 2. Each package subclasses :class:`QuadavoidError`
 (``CalibrationError``, ``ReconstructionError``, …) so callers can catch one stage's failures.
 """
 
@@ -26,6 +26,7 @@ class OptionsError(QuadavoidError, ValueError):
     def __init__(self, field: str, message: str):
         super().__init__(f"{field} {message}")
         self.field = field
+        self.detail = message
 
 
 class OutputExistsError(QuadavoidError):
