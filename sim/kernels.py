@@ -3,7 +3,13 @@
 One implementation: every kernel works on one vehicle's rows (plain 1-D arrays), and the batch
 drivers loop over a leading batch axis calling the same per-vehicle code, so a batch of one and
 vehicle ``i`` of a batch of 10 000 execute the same instructions on the same numbers (bit
-identical; tested). No fastmath: reassociation would break that and the solve_ivp comparison.
+identical; tested). No fastmath: reassociation would break that.
+
+The drivers take their arrays in four groups, each a :class:`typing.NamedTuple` of arrays that
+numba passes as one argument: :class:`Fleet` (what the run changes), :class:`Commands` (what the
+vehicles are told), :class:`WindField` (Fig. 9's perturbation) and :class:`Log`; the plant
+(Table 3 + motors) and the control settings (Table 1 + outer loop) are one flat vector each,
+laid out by the ``P_*`` / ``G_*`` constants of :mod:`quadavoid.sim.params`.
 
 State layout of one vehicle (``NX = 16``)::
 
@@ -15,15 +21,22 @@ State layout of one vehicle (``NX = 16``)::
 
 Controller state (``NC = 9``): ∫e_z, ∫e_φ, ∫e_θ, ∫e_ψ, the shaped altitude reference z_ref,
 the held yaw set-point ψ_hold, and the slew-limited attitude references φ_r, θ_r, ψ_r.
+
+Frames: the optical-axis yaw of the camera mount is :data:`quadavoid.frames.OPTICAL_AXIS_YAW_RAD`
+(numba freezes it as a compile-time constant); :func:`wrap_angle`, :func:`heading_from_yaw` and
+:func:`yaw_from_heading` are jitted twins of the functions of the same names in
+:mod:`quadavoid.frames`, tied to them by tests.
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit, prange
 
+from quadavoid.frames import OPTICAL_AXIS_YAW_RAD
 from quadavoid.sim.params import (
     G_ABORT_TILT,
     G_CAPTURE,
@@ -65,7 +78,7 @@ NX = 16
 NC = 9
 NAUX = 13  # logged per step: U1..U4, V1..V4, φ_d, θ_d, ψ_d, z_ref, waypoint index
 
-# Exit status codes (mirrored by scenario.ExitStatus).
+# Exit status codes (mirrored by quadavoid.sim.simulate.ExitStatus).
 RUNNING, REACHED, TIMEOUT, CRASHED, DIVERGED = 0, 1, 2, 3, 4
 # Command modes, one per vehicle.
 MODE_WAYPOINT = 0  # fly to the current waypoint (yaw so the camera looks at it)
@@ -74,13 +87,70 @@ MODE_ATTITUDE = 2  # Eq. 10 only: ref = (φ_d, θ_d, ψ_d, z_d)
 MODE_THRUST_TORQUE = 3  # ref = (U1, U2, U3, U4) through the splitter, no feedback
 MODE_VOLTAGE = 4  # ref = (V1, V2, V3, V4) straight into the limiter
 
-QUARTER_PI = 0.25 * math.pi
+
+class Fleet(NamedTuple):
+    """What a run changes, one row per vehicle (the kernels write these in place)."""
+
+    x: np.ndarray  # (B, NX) float64 plant state (layout above)
+    ctrl: np.ndarray  # (B, NC) float64 controller state (layout above)
+    waypoint: np.ndarray  # (B,) int64 index of the waypoint being flown to
+    status: np.ndarray  # (B,) int64 exit status (RUNNING, REACHED, ...)
+    end_step: np.ndarray  # (B,) int64 steps taken so far
+
+
+class Commands(NamedTuple):
+    """What the vehicles are told to do."""
+
+    waypoints: np.ndarray  # (W, 3) float64, shared by the batch, flown in order
+    mode: np.ndarray  # (B,) int64 MODE_* per vehicle
+    ref: np.ndarray  # (B, 4) float64 the open modes' reference; ref[0] = heading in MODE_HEADING
+
+
+class WindField(NamedTuple):
+    """Wind velocity v_w(t) = mean + Σ_k amp·sin(2π·freq·t + phase), per vehicle and axis (E)."""
+
+    mean: np.ndarray  # (B, 3) [m/s]
+    amp: np.ndarray  # (B, 3, K) [m/s]
+    freq: np.ndarray  # (B, 3, K) [Hz]
+    phase: np.ndarray  # (B, 3, K) [rad]
+
+
+class Log(NamedTuple):
+    """Rows logged before every ``every``-th step; row ``step // every − row0`` of this chunk."""
+
+    state: np.ndarray  # (R, B, NX) float64
+    aux: np.ndarray  # (R, B, NAUX) float64
+    every: int  # log one row every this many steps (0 = no log)
+    row0: int  # global index of the chunk's first row
 
 
 @njit(cache=True, error_model="numpy")
 def wrap_angle(a):
-    """Wrap to [−π, π) (the yaw error of Eq. 10 must take the short way round)."""
+    """Jitted twin of :func:`quadavoid.frames.wrap_angle`: wrap to [−π, π) (the short way)."""
     return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@njit(cache=True, error_model="numpy")
+def heading_from_yaw(psi):
+    """Jitted twin of :func:`quadavoid.frames.heading_from_yaw`: optical-axis heading of yaw ψ."""
+    return wrap_angle(psi + OPTICAL_AXIS_YAW_RAD)
+
+
+@njit(cache=True, error_model="numpy")
+def yaw_from_heading(heading):
+    """Jitted twin of :func:`quadavoid.frames.yaw_from_heading`: the yaw ψ that looks along it."""
+    return wrap_angle(heading - OPTICAL_AXIS_YAW_RAD)
+
+
+@njit(cache=True, error_model="numpy")
+def euler_rates(sphi, cphi, sth, cth, p, q, r):
+    """Eq. 7: (φ̇, θ̇, ψ̇) from the body rates (p, q, r), given sin/cos of φ and θ."""
+    tth = sth / cth
+    return (
+        p + sphi * tth * q + cphi * tth * r,
+        cphi * q - sphi * r,
+        (sphi * q + cphi * r) / cth,
+    )
 
 
 @njit(cache=True, error_model="numpy")
@@ -123,15 +193,13 @@ def deriv(x, volt, fw, P, out):
     out[3] = (cphi * cpsi * sth + sphi * spsi) * thrust_over_m - P[P_FD] * x[3] / m + fw[0] / m
     out[4] = (cphi * spsi * sth - sphi * cpsi) * thrust_over_m - P[P_FD + 1] * x[4] / m + fw[1] / m
     out[5] = cphi * cth * thrust_over_m - P[P_FD + 2] * x[5] / m - P[P_G] + fw[2] / m
-    # Eq. 7: Euler-angle rates from body rates.
-    tth = sth / cth
-    out[6] = p + sphi * tth * q + cphi * tth * r
-    out[7] = cphi * q - sphi * r
-    out[8] = (sphi * q + cphi * r) / cth
+    out[6], out[7], out[8] = euler_rates(sphi, cphi, sth, cth, p, q, r)
     # Eq. 9 rows 4-6: gyroscopic ω×Jω, arm torques, rotational drag f_dm, rotor gyroscopic J_r·Ω_r.
     omega_r = w1 + w3 - w2 - w4
     out[9] = (q * r * (iy - iz) + arm * b * (s4 - s2) - P[P_FDM] * p + jr * q * omega_r) / ix
     out[10] = (p * r * (iz - ix) + arm * b * (s3 - s1) - P[P_FDM + 1] * q - jr * p * omega_r) / iy
+    # Yaw torque U4 = d·(ω1² + ω3² − ω2² − ω4²), without the l of the paper's ṙ row: DESIGN.md
+    # erratum 8 (d already has a length in it, d/b ≈ 11 mm).
     out[11] = (p * q * (ix - iy) + d * (s1 + s3 - s2 - s4) - P[P_FDM + 2] * r) / iz
     # Fig. 9 block 7: DC motor J_r ω̇ = K (V − K ω)/R − d ω² (armature inductance neglected).
     kk = P[P_K]
@@ -164,7 +232,8 @@ def rk4(x, volt, fw, dt, P, xn, k1, k2, k3, k4, xt):
 def split(u, P, w2, u_ach):
     """Fig. 9 block 5: invert the thrust/torque map of Eq. 9.
 
-    U1 = bΣω², U2 = lb(ω4²−ω2²), U3 = lb(ω3²−ω1²), U4 = d(ω1²+ω3²−ω2²−ω4²).
+    U1 = bΣω², U2 = lb(ω4²−ω2²), U3 = lb(ω3²−ω1²), U4 = d(ω1²+ω3²−ω2²−ω4²) (U4 without the
+    paper's l: DESIGN.md erratum 8).
 
     Writes the commanded ω² (clipped to [0, ω_max²]) into ``w2`` and the (U1..U4) actually
     produced into ``u_ach``. Priority when saturated: thrust, then roll/pitch (kept symmetric so
@@ -261,11 +330,12 @@ def control(x, c, mode, ref, wp, dt, P, G, u, volt, aux, w2, u_ach):
         z_target = wp[2]
         # Block 2, horizontal: a desired velocity, then a desired acceleration.
         if mode == MODE_HEADING:
-            # Issue 6's fuzzy controller sets the camera heading; the vehicle cruises along the
-            # optical axis, which is 45° from the body x arm (mount R(−π/2, 0, −π/4) of Eq. 6).
-            c[5] = ref[0] - QUARTER_PI
-            vdx = G[G_CRUISE] * math.cos(psi + QUARTER_PI)
-            vdy = G[G_CRUISE] * math.sin(psi + QUARTER_PI)
+            # ref[0] is the camera (optical-axis) heading; the vehicle cruises along the optical
+            # axis, which the camera mount of Eq. 6 turns away from the body x arm.
+            c[5] = yaw_from_heading(ref[0])
+            heading = heading_from_yaw(psi)
+            vdx = G[G_CRUISE] * math.cos(heading)
+            vdy = G[G_CRUISE] * math.sin(heading)
         else:
             ex = wp[0] - x[0]
             ey = wp[1] - x[1]
@@ -278,10 +348,10 @@ def control(x, c, mode, ref, wp, dt, P, G, u, volt, aux, w2, u_ach):
             else:
                 vdx = 0.0
                 vdy = 0.0
-            # Point the camera at the target: optical-axis heading = bearing, so ψ = bearing − 45°.
-            # Inside the capture radius the bearing swings wildly, so the last set-point is kept.
+            # Point the camera at the target: optical-axis heading = bearing. Inside the capture
+            # radius the bearing swings wildly, so the last set-point is kept.
             if dist > G[G_CAPTURE]:
-                c[5] = math.atan2(ey, ex) - QUARTER_PI
+                c[5] = yaw_from_heading(math.atan2(ey, ex))
         psi_d = c[5]
         kv = G[G_KVEL]
         # + f_d·v/m cancels Eq. 9's drag so the velocity loop needs no integral at cruise.
@@ -331,13 +401,7 @@ def control(x, c, mode, ref, wp, dt, P, G, u, volt, aux, w2, u_ach):
         zdot_d = math.copysign(rate, gap)
 
     # Eq. 7 Euler rates for the D terms (Eq. 10 differentiates the angles, not p, q, r).
-    tth = sth / cth
-    p = x[9]
-    q = x[10]
-    r = x[11]
-    phi_dot = p + sphi * tth * q + cphi * tth * r
-    th_dot = cphi * q - sphi * r
-    psi_dot = (sphi * q + cphi * r) / cth
+    phi_dot, th_dot, psi_dot = euler_rates(sphi, cphi, sth, cth, x[9], x[10], x[11])
 
     # Eq. 10 with erratum 5: U1 = m(Kp e + Ki ∫e + Kd(ż_d − ż) + g)/(cθ cφ).
     e_z = c[4] - x[2]
@@ -362,44 +426,27 @@ def control(x, c, mode, ref, wp, dt, P, G, u, volt, aux, w2, u_ach):
 
 
 @njit(cache=True, error_model="numpy")
-def wind_force(i, t, P, wmean, wamp, wfreq, wphase, fw):
-    """Wind velocity (mean + Σ a sin(2π f t + φ)) turned into the drag force f_d ⊙ v_w [N]."""
-    nk = wamp.shape[2]
+def wind_force(i, t, P, wind, fw):
+    """Vehicle ``i``'s wind velocity at ``t`` turned into the drag force f_d ⊙ v_w [N] (E)."""
+    nk = wind.amp.shape[2]
     for a in range(3):
-        v = wmean[i, a]
+        v = wind.mean[i, a]
         for k in range(nk):
-            v += wamp[i, a, k] * math.sin(2.0 * math.pi * wfreq[i, a, k] * t + wphase[i, a, k])
+            v += wind.amp[i, a, k] * math.sin(
+                2.0 * math.pi * wind.freq[i, a, k] * t + wind.phase[i, a, k]
+            )
         fw[a] = P[P_FD + a] * v
 
 
 @njit(cache=True, error_model="numpy")
-def run_vehicle(
-    i,
-    X,
-    C,
-    WPI,
-    ST,
-    END,
-    step0,
-    n_steps,
-    dt,
-    P,
-    G,
-    WP,
-    MODE,
-    REF,
-    wmean,
-    wamp,
-    wfreq,
-    wphase,
-    LOGX,
-    LOGA,
-    log_every,
-    row0,
-):
-    """Advance vehicle ``i`` up to ``n_steps`` steps (stops early on any exit status)."""
-    x = X[i]
-    c = C[i]
+def run_vehicle(i, fleet, cmd, wind, log, P, G, step0, n_steps, dt):
+    """Advance vehicle ``i`` up to ``n_steps`` steps from ``step0`` (stops on any exit status).
+
+    ``fleet`` :class:`Fleet`, ``cmd`` :class:`Commands`, ``wind`` :class:`WindField`, ``log``
+    :class:`Log`; ``P`` the plant vector (``P_*``), ``G`` the control vector (``G_*``).
+    """
+    x = fleet.x[i]
+    c = fleet.ctrl[i]
     xn = np.empty(NX)
     k1 = np.empty(NX)
     k2 = np.empty(NX)
@@ -412,38 +459,41 @@ def run_vehicle(
     w2 = np.empty(4)
     u_ach = np.empty(4)
     fw = np.zeros(3)
+    WP = cmd.waypoints
     n_wp = WP.shape[0]
-    mode = MODE[i]
-    ref = REF[i]
+    mode = cmd.mode[i]
+    ref = cmd.ref[i]
     touch = G[G_TOUCH]
     cos_abort = math.cos(G[G_ABORT_TILT])
-    has_wind = wamp.shape[2] > 0 or wmean[i, 0] != 0.0 or wmean[i, 1] != 0.0 or wmean[i, 2] != 0.0
+    wm = wind.mean[i]
+    has_wind = wind.amp.shape[2] > 0 or wm[0] != 0.0 or wm[1] != 0.0 or wm[2] != 0.0
+    every = log.every
     for k in range(n_steps):
-        if ST[i] != RUNNING:
+        if fleet.status[i] != RUNNING:
             break
         step = step0 + k
         t = step * dt
         if has_wind:
-            wind_force(i, t, P, wmean, wamp, wfreq, wphase, fw)
-        wpi = WPI[i]
+            wind_force(i, t, P, wind, fw)
+        wpi = fleet.waypoint[i]
         control(x, c, mode, ref, WP[wpi], dt, P, G, u, volt, aux, w2, u_ach)
-        if log_every > 0 and step % log_every == 0:
-            row = step // log_every - row0
+        if every > 0 and step % every == 0:
+            row = step // every - log.row0
             for j in range(NX):
-                LOGX[row, i, j] = x[j]
+                log.state[row, i, j] = x[j]
             for j in range(4):
-                LOGA[row, i, j] = u[j]
-                LOGA[row, i, 4 + j] = volt[j]
-                LOGA[row, i, 8 + j] = aux[j]
-            LOGA[row, i, 12] = wpi
+                log.aux[row, i, j] = u[j]
+                log.aux[row, i, 4 + j] = volt[j]
+                log.aux[row, i, 8 + j] = aux[j]
+            log.aux[row, i, 12] = wpi
         rk4(x, volt, fw, dt, P, xn, k1, k2, k3, k4, xt)
-        END[i] = step + 1
+        fleet.end_step[i] = step + 1
         finite = True
         for j in range(NX):
             if not math.isfinite(xn[j]):
                 finite = False
         if not finite or math.cos(xn[6]) * math.cos(xn[7]) < cos_abort:
-            ST[i] = DIVERGED  # keep the last finite state for the report
+            fleet.status[i] = DIVERGED  # keep the last finite state for the report
             break
         for j in range(NX):
             x[j] = xn[j]
@@ -456,7 +506,7 @@ def run_vehicle(
                 for j in range(9, 12):
                     x[j] = 0.0
             else:
-                ST[i] = CRASHED
+                fleet.status[i] = CRASHED
                 break
         if mode == MODE_WAYPOINT or mode == MODE_HEADING:
             w = WP[wpi]
@@ -466,115 +516,25 @@ def run_vehicle(
             dist = math.sqrt(dx * dx + dy * dy + dz * dz)
             if wpi < n_wp - 1:
                 if dist < G[G_PASS]:
-                    WPI[i] = wpi + 1
+                    fleet.waypoint[i] = wpi + 1
             else:
                 speed = math.sqrt(x[3] * x[3] + x[4] * x[4] + x[5] * x[5])
                 if dist < G[G_REACH] and speed < G[G_REACH_V]:
-                    ST[i] = REACHED
+                    fleet.status[i] = REACHED
 
 
 @njit(cache=True, error_model="numpy")
-def run_batch(
-    X,
-    C,
-    WPI,
-    ST,
-    END,
-    step0,
-    n_steps,
-    dt,
-    P,
-    G,
-    WP,
-    MODE,
-    REF,
-    wmean,
-    wamp,
-    wfreq,
-    wphase,
-    LOGX,
-    LOGA,
-    log_every,
-    row0,
-):
-    """Serial driver over the batch axis."""
-    for i in range(X.shape[0]):
-        run_vehicle(
-            i,
-            X,
-            C,
-            WPI,
-            ST,
-            END,
-            step0,
-            n_steps,
-            dt,
-            P,
-            G,
-            WP,
-            MODE,
-            REF,
-            wmean,
-            wamp,
-            wfreq,
-            wphase,
-            LOGX,
-            LOGA,
-            log_every,
-            row0,
-        )
+def run_batch(fleet, cmd, wind, log, P, G, step0, n_steps, dt):
+    """Serial driver over the batch axis (arguments as :func:`run_vehicle`)."""
+    for i in range(fleet.x.shape[0]):
+        run_vehicle(i, fleet, cmd, wind, log, P, G, step0, n_steps, dt)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def run_batch_parallel(
-    X,
-    C,
-    WPI,
-    ST,
-    END,
-    step0,
-    n_steps,
-    dt,
-    P,
-    G,
-    WP,
-    MODE,
-    REF,
-    wmean,
-    wamp,
-    wfreq,
-    wphase,
-    LOGX,
-    LOGA,
-    log_every,
-    row0,
-):
+def run_batch_parallel(fleet, cmd, wind, log, P, G, step0, n_steps, dt):
     """Threaded driver: the same per-vehicle code, vehicles spread over cores (no coupling)."""
-    for i in prange(X.shape[0]):
-        run_vehicle(
-            i,
-            X,
-            C,
-            WPI,
-            ST,
-            END,
-            step0,
-            n_steps,
-            dt,
-            P,
-            G,
-            WP,
-            MODE,
-            REF,
-            wmean,
-            wamp,
-            wfreq,
-            wphase,
-            LOGX,
-            LOGA,
-            log_every,
-            row0,
-        )
+    for i in prange(fleet.x.shape[0]):
+        run_vehicle(i, fleet, cmd, wind, log, P, G, step0, n_steps, dt)
 
 
 @njit(cache=True, error_model="numpy")

@@ -183,15 +183,19 @@ def simulate(
     P = pack_plant(quad, motor)
     G = pack_control(gains, options)
     total = round(duration / dt)
-    MODE = np.full(batch, MODES[mode], dtype=np.int64)
     C = np.zeros((batch, K.NC))
     C[:, 4] = X[:, 2]  # the altitude reference starts where the vehicle is
     C[:, 5] = X[:, 8]  # the yaw set-point starts at the current yaw
     C[:, 6:9] = X[:, 6:9]  # the attitude references start at the current attitude
-    WPI = np.zeros(batch, dtype=np.int64)
-    ST = np.zeros(batch, dtype=np.int64)
-    END = np.zeros(batch, dtype=np.int64)
-    wmean, wamp, wfreq, wphase = wind.arrays(batch)
+    fleet = K.Fleet(
+        x=X,
+        ctrl=C,
+        waypoint=np.zeros(batch, dtype=np.int64),
+        status=np.zeros(batch, dtype=np.int64),
+        end_step=np.zeros(batch, dtype=np.int64),
+    )
+    cmd = K.Commands(waypoints=WP, mode=np.full(batch, MODES[mode], dtype=np.int64), ref=REF)
+    wind_field = K.WindField(*wind.arrays(batch))
     le = options.log_every
     driver = K.run_batch_parallel if parallel else K.run_batch
     chunk = total
@@ -199,6 +203,7 @@ def simulate(
         if mode not in ("waypoint", "heading"):
             raise SimulationError("heading_source needs mode 'waypoint' or 'heading'")
         chunk = max(1, round(options.decision_period / dt))
+    ST, END = fleet.status, fleet.end_step
 
     logs_x, logs_a, logs_avoid = [], [], []
     step0 = 0
@@ -208,12 +213,12 @@ def simulate(
         if heading_source is not None:
             heading = heading_source(step0 * dt, X[0].copy() if single else X.copy())
             if heading is None:
-                MODE[:] = K.MODE_WAYPOINT
+                cmd.mode[:] = K.MODE_WAYPOINT
             else:
                 h = np.broadcast_to(np.asarray(heading, dtype=float), (batch,))
                 if not np.all(np.isfinite(h)):
                     raise SimulationError(f"heading_source returned a non-finite heading {heading}")
-                MODE[:] = K.MODE_HEADING
+                cmd.mode[:] = K.MODE_HEADING
                 REF[:, 0] = h
                 avoiding = True
         if le > 0:
@@ -221,31 +226,14 @@ def simulate(
             rows = max(0, (step0 + n - 1) // le - row0 + 1)
         else:
             row0, rows = 0, 0
-        LX = np.full((rows, batch, NX), np.nan)
-        LA = np.full((rows, batch, K.NAUX), np.nan)
-        driver(
-            X,
-            C,
-            WPI,
-            ST,
-            END,
-            step0,
-            n,
-            dt,
-            P,
-            G,
-            WP,
-            MODE,
-            REF,
-            wmean,
-            wamp,
-            wfreq,
-            wphase,
-            LX,
-            LA,
-            max(le, 0),
-            row0,
+        log = K.Log(
+            state=np.full((rows, batch, NX), np.nan),
+            aux=np.full((rows, batch, K.NAUX), np.nan),
+            every=max(le, 0),
+            row0=row0,
         )
+        driver(fleet, cmd, wind_field, log, P, G, step0, n, dt)
+        LX, LA = log.state, log.aux
         taken = int(END.max()) - step0 if np.any(END > step0) else 0
         if le > 0 and taken < n:
             keep = max(0, (step0 + taken - 1) // le - row0 + 1) if taken > 0 else 0
