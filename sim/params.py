@@ -70,7 +70,7 @@ class QuadParams:
 
     @property
     def hover_omega(self) -> float:
-        """ω_h = √(m g / 4 b): each rotor's speed in hover [rad/s] (289.2 for Table 3)."""
+        """ω_h = √(m g / 4 b): each rotor's speed in hover [rad/s] (289.11 for Table 3)."""
         return math.sqrt(self.m * self.g / (4.0 * self.b))
 
 
@@ -93,7 +93,8 @@ class MotorParams:
       hover is 0.18 V of 7.45 V.
 
     Consequences (checked in tests): hover needs V_h = K·ω_h + R·d·ω_h²/K = 7.45 V = 50 % of
-    V_max; full voltage spins a rotor to 563 rad/s (3.8× hover thrust, thrust-to-weight 3.8);
+    V_max; full voltage spins a rotor to ω_max = 561.5 rad/s (3.77× the hover thrust per rotor,
+    thrust-to-weight 3.77);
     the linearised motor time constant ``τ = J_r / (K²/R + 2 d ω)`` is 7.3 ms at hover and 7.0 ms
     at full speed.
     """
@@ -144,9 +145,13 @@ class Gains:
     """Table 1 (Eq. 10 coefficients) and the outer loop (Fig. 9 block 2) that feeds it.
 
     Eq. 10 is used with the erratum-5 fixes: ``U1 = m (K_pz e_z + K_iz ∫e_z + K_dz (ż_d − ż) + g)
-    / (cos θ cos φ)``. For the attitude channels the set-point derivative φ̇_d, θ̇_d, ψ̇_d is taken as
-    zero (derivative on measurement): the outer loop's desired angles jump when a waypoint or a
-    heading changes, and differentiating a jump would kick the motors to their limits.
+    / (cos θ cos φ)``, where z_d is the altitude reference moving toward the target at
+    ``climb_rate`` and ż_d its slope. For the attitude channels φ_d, θ_d, ψ_d in Eq. 10 are
+    slew-shaped references: they follow the desired angles of the outer loop (which jump when a
+    waypoint or a heading changes) at no more than ``slew_roll_pitch`` / ``slew_yaw``, and
+    φ̇_d, θ̇_d, ψ̇_d are their exact slopes over the step — finite, so the D term never sees the
+    derivative of a jump, yet not zero, so the closed loop tracks a moving reference without the
+    lag of derivative-on-measurement.
     """
 
     # Table 1 row z; U1 in N after × m. |K_iz ∫e| ≤ 1 m/s²: gravity is fed forward, so the

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from quadavoid.errors import OptionsError
 from quadavoid.sim.params import SimulationError
 
 WIND_KINDS = ("none", "constant", "gusts")
@@ -63,15 +64,26 @@ class Wind:
         return cls(kind="gusts", mean=tuple(float(v) for v in mean), sigma=sigma, seed=seed)  # type: ignore[arg-type]
 
     @classmethod
-    def from_cli(cls, kind: str, speed: float, seed: int = 0) -> Wind:
-        """``none``; ``constant`` at ``speed`` m/s along +x; ``gusts`` with σ = ``speed`` m/s."""
-        if kind == "none":
-            return cls.none()
+    def from_kind(cls, kind: str, speed_m_s: float, seed: int = 0) -> Wind:
+        """A wind of one of :data:`WIND_KINDS` set by one speed: ``"none"``; ``"constant"`` at
+        ``speed_m_s`` along +x (negative: along −x); ``"gusts"`` with σ = ``speed_m_s`` (>= 0) per
+        axis and phases from ``seed``. Errors are :class:`~quadavoid.errors.OptionsError` naming
+        ``kind`` or ``speed_m_s``.
+        """
+        if kind not in WIND_KINDS:
+            raise OptionsError("kind", f"must be one of {', '.join(WIND_KINDS)}, got {kind!r}")
+        speed = float(speed_m_s)
+        if not math.isfinite(speed):
+            raise OptionsError("speed_m_s", f"must be finite, got {speed_m_s!r}")
         if kind == "constant":
             return cls.constant((speed, 0.0, 0.0))
         if kind == "gusts":
+            if speed < 0.0:
+                raise OptionsError("speed_m_s", f"is the gust σ and must be >= 0, got {speed}")
             return cls.gusts(sigma=speed, seed=seed)
-        raise SimulationError(f"unknown wind kind {kind!r}; known: {', '.join(WIND_KINDS)}")
+        return cls.none()
+
+    from_cli = from_kind  # the former name, kept until every caller uses from_kind
 
     def arrays(self, batch: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``(mean (B,3), amp (B,3,K), freq (B,3,K), phase (B,3,K))`` for the kernels.
