@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from quadavoid import sim
+from quadavoid import frames, sim
 
 STEP_CASES = {
     # axis: (state index, ref, rise bound s, settling bound s, overshoot bound %)
@@ -79,7 +79,7 @@ def test_fly_O_A_D_arrives_within_20cm():
     f = sim.fly_scenario("empty")
     s = f.summary()
     assert f.status is sim.ExitStatus.REACHED and s["success"]
-    assert s["final_error_m"] < 0.2  # the bar; measured 0.037 m
+    assert s["final_error_m"] < 0.2
     assert s["final_error_m"] == pytest.approx(0.039, abs=0.01)
     assert s["time_s"] == pytest.approx(23.44, abs=0.5)
     # Stages: OA take-off, then AB straight to D.
@@ -88,13 +88,14 @@ def test_fly_O_A_D_arrives_within_20cm():
     straight = 2.7 + math.dist((0, 0, 2.7), (20, 20, 3))
     assert straight < s["path_length_m"] < straight + 0.3
     assert s["max_tilt_deg"] < 25.0
-    # The camera looks along the flight: optical-axis heading ψ + 45° = bearing of D (45°).
+    # The camera looks along the flight: the optical-axis heading is the bearing of D from A.
+    bearing = math.atan2(20.0 - 0.0, 20.0 - 0.0)
     ab = (f.stage == "AB") & (np.linalg.norm(f.sim.state[:, 3:5], axis=1) > 0.5)
-    heading = f.sim.state[ab, 8] + math.pi / 4
-    # (2.6° at most, a transient of the roll/pitch coupling while accelerating out of A).
-    assert np.max(np.abs(heading - math.pi / 4)) < math.radians(3)
+    heading = frames.heading_from_yaw(f.sim.state[ab, 8])
+    # (1.7° at most, a transient of the roll/pitch coupling while accelerating out of A).
+    assert np.max(np.abs(heading - bearing)) < math.radians(3)
     track = np.arctan2(f.sim.state[ab, 4], f.sim.state[ab, 3])
-    assert np.max(np.abs(track - math.pi / 4)) < math.radians(1)
+    assert np.max(np.abs(track - bearing)) < math.radians(1)
 
 
 def test_heading_source_steers_and_stages_are_logged():
@@ -115,7 +116,7 @@ def test_heading_source_steers_and_stages_are_logged():
     assert len(calls) == pytest.approx(f.time_s / frame, abs=1)
     # Late in BC the camera heads north and the vehicle flies where the camera looks.
     late = (f.t > 10.5) & (f.t < 12.0)
-    optical = f.sim.state[late, 8] + math.pi / 4
+    optical = frames.heading_from_yaw(f.sim.state[late, 8])
     assert np.max(np.abs(optical - math.pi / 2)) < math.radians(2)
     track = np.arctan2(f.sim.state[late, 4], f.sim.state[late, 3])
     assert np.max(np.abs(track - math.pi / 2)) < math.radians(5)

@@ -15,8 +15,8 @@ def test_hover_speed_voltage_and_hold():
     quad, motor = QuadParams(), MotorParams()
     omega_h = math.sqrt(quad.m * quad.g / (4 * quad.b))
     assert quad.hover_omega == pytest.approx(omega_h, rel=1e-15)
-    assert quad.hover_omega == pytest.approx(289.2, abs=0.1)  # 289.11 rad/s = 2761 rpm
-    # Hover needs ~50 % of V_max (issue: 40–60 %).
+    assert quad.hover_omega == pytest.approx(289.11, abs=0.01)  # 2761 rpm
+    # Hover needs about half of V_max (a margin for climbing and for control).
     v_h = motor.steady_voltage(omega_h, quad)
     assert 0.40 < v_h / motor.V_max < 0.60
     assert v_h / motor.V_max == pytest.approx(0.5032, abs=1e-3)
@@ -26,8 +26,7 @@ def test_hover_speed_voltage_and_hold():
     )
     assert r.exit_status() is sim.ExitStatus.TIMEOUT  # fixed-duration run ended normally
     assert r.t[-1] == pytest.approx(10.0)
-    assert np.max(np.abs(r.state[:, 2] - 1.0)) < 0.01  # the issue's bar: z within 1 cm
-    assert np.max(np.abs(r.state[:, 2] - 1.0)) < 1e-9  # and in fact it is an equilibrium
+    assert np.max(np.abs(r.state[:, 2] - 1.0)) < 1e-9  # hover is an equilibrium
     np.testing.assert_allclose(r.state[:, 12:16], omega_h, rtol=1e-9)
     np.testing.assert_allclose(r.aux[:-1, 4:8], v_h, rtol=1e-9)  # logged motor voltages
 
