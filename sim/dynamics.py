@@ -1,8 +1,9 @@
 """Batched entry points to the plant kernels: Eq. 7–9 right-hand side, one RK4 step, the splitter.
 
-These call exactly the numba functions the closed-loop run uses, so an independent integrator
-(``scipy.integrate.solve_ivp`` in the tests) checks the same ODE. Shapes: a leading batch axis is
-optional everywhere — ``(16,)`` in gives ``(16,)`` out, ``(B, 16)`` gives ``(B, 16)``.
+These call exactly the numba functions the closed-loop run uses, so what the tests check here
+(against a first-principles Newton–Euler model, RotorPy's rigid body and the splitter's inverse)
+is what the simulator flies. Shapes: a leading batch axis is optional everywhere — ``(16,)`` in
+gives ``(16,)`` out, ``(B, 16)`` gives ``(B, 16)``.
 """
 
 from __future__ import annotations
