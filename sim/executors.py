@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import contextlib
 import re
+import signal
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
@@ -114,7 +115,14 @@ class _Serial:
 
 def _processes(workers: int) -> Iterator[Executor]:
     # spawn, not fork: the parent may hold open3d/numba threads that fork does not copy.
-    pool = ProcessPoolExecutor(workers, mp_context=get_context("spawn"))
+    # The workers ignore SIGINT: Ctrl-C reaches the whole process group, and only this process
+    # should handle it (stop submitting, keep what has finished), not every worker at once.
+    pool = ProcessPoolExecutor(
+        workers,
+        mp_context=get_context("spawn"),
+        initializer=signal.signal,
+        initargs=(signal.SIGINT, signal.SIG_IGN),
+    )
     try:
         yield _Pool(pool, workers)
     finally:

@@ -1,0 +1,151 @@
+"""The campaign's staging folder: rows stream, read back exactly, resume checks its parameters."""
+
+from __future__ import annotations
+
+import pytest
+
+from quadavoid.errors import OptionsError, OutputExistsError
+from quadavoid.sim.campaign import (
+    ROW_FIELDS,
+    _row_key,
+    campaign_params,
+    parse_row,
+    run_campaign_folder,
+)
+from quadavoid.sim.executors import ExecutorOptions
+from quadavoid.sim.journal import FLIGHTS_FILE, FlightJournal, ResumeError, staging_dir
+
+
+def _row(scene, controller="fuzzy"):
+    return {
+        "scene": scene, "controller": controller, "vision": "points", "obstacles": 2,
+        "narrowest_gap_m": 5.25, "status": "reached", "success": scene % 2 == 0,
+        "collision": scene % 3 == 0, "min_clearance_m": None if scene == 1 else 0.1 + 0.2,
+        "path_length_m": 33.44252987718558, "straight_line_m": 31.284271247461902,
+        "path_ratio": 1 / 3, "time_s": 25.037, "vision_frames": 169, "vision_failures": 10,
+        "gust_sigma": 0.033585575305464355, "pixel_sigma": 0.8107588125009608,
+        "dropout": 1e-17, "wall_s": 61.4,
+    }  # fmt: skip
+
+
+PARAMS = campaign_params(4, 1, "points", ("fuzzy", "none"), "default")
+
+
+def _open(folder, params=PARAMS, **kw):
+    return FlightJournal.open(folder, params, ROW_FIELDS, _row_key, parse_row, **kw)
+
+
+def test_rows_stream_as_they_come_and_read_back_exactly(tmp_path):
+    with _open(tmp_path / "s") as j:
+        for s in (2, 0, 1):
+            assert j.append(_row(s))
+            # Each row is on disk as soon as it is appended (a kill loses nothing finished).
+            lines = (tmp_path / "s" / FLIGHTS_FILE).read_text().splitlines()
+            assert lines[-1].startswith(f"{s},fuzzy,")
+        assert not j.append(_row(0))  # the same (scene, controller) is never counted twice
+    with _open(tmp_path / "s", resume=True) as j:
+        assert j.resumed == 3
+        assert j.rows == {(s, "fuzzy"): _row(s) for s in (0, 1, 2)}  # values, not just text
+
+
+def test_a_row_cut_short_is_dropped_and_flown_again(tmp_path):
+    with _open(tmp_path / "s") as j:
+        j.append(_row(0))
+        j.append(_row(1))
+    path = tmp_path / "s" / FLIGHTS_FILE
+    text = path.read_text()
+    path.write_text(text + "2,fuzzy,points,2,5.2")  # killed in the middle of a write
+    with _open(tmp_path / "s", resume=True) as j:
+        assert set(j.rows) == {(0, "fuzzy"), (1, "fuzzy")}
+        j.append(_row(2))
+    assert path.read_text() == text + path.read_text().splitlines(keepends=True)[-1]
+    with _open(tmp_path / "s", resume=True) as j:
+        assert set(j.rows) == {(0, "fuzzy"), (1, "fuzzy"), (2, "fuzzy")}
+
+
+def test_duplicate_lines_count_once(tmp_path):
+    with _open(tmp_path / "s") as j:
+        j.append(_row(0))
+    path = tmp_path / "s" / FLIGHTS_FILE
+    path.write_text(path.read_text() + path.read_text().splitlines(keepends=True)[1])
+    with _open(tmp_path / "s", resume=True) as j:
+        assert len(j.rows) == 1
+
+
+@pytest.mark.parametrize(
+    ("field", "params"),
+    [
+        ("seed", campaign_params(4, 2, "points", ("fuzzy", "none"), "default")),
+        ("scenes", campaign_params(5, 1, "points", ("fuzzy", "none"), "default")),
+        ("vision", campaign_params(4, 1, "oracle", ("fuzzy", "none"), "default")),
+        ("controllers", campaign_params(4, 1, "points", ("fuzzy",), "default")),
+    ],
+)
+def test_resume_refuses_other_parameters_naming_the_field(tmp_path, field, params):
+    with _open(tmp_path / "s") as j:
+        j.append(_row(0))
+    with pytest.raises(OptionsError) as err, _open(tmp_path / "s", params, resume=True):
+        pass
+    assert err.value.field == field and "was made with" in str(err.value)
+
+
+def test_resume_refuses_a_distribution_whose_content_changed(tmp_path):
+    dist = tmp_path / "d.toml"
+    dist.write_text('base = "empty"\nobstacles = [1, 3]\n')
+    with _open(tmp_path / "s", campaign_params(4, 1, "points", ("fuzzy",), dist)):
+        pass
+    dist.write_text('base = "empty"\nobstacles = [1, 2]\n')
+    edited = campaign_params(4, 1, "points", ("fuzzy",), dist)
+    with pytest.raises(OptionsError) as err, _open(tmp_path / "s", edited, resume=True):
+        pass
+    assert err.value.field == "distribution" and "different content" in str(err.value)
+
+
+def test_a_running_campaign_is_locked_and_leftovers_need_force(tmp_path):
+    with _open(tmp_path / "s") as j:
+        j.append(_row(0))
+        with pytest.raises(OutputExistsError, match="another campaign is running"):
+            with _open(tmp_path / "s", resume=True):
+                pass
+    with pytest.raises(OutputExistsError, match="interrupted campaign"), _open(tmp_path / "s"):
+        pass
+    with _open(tmp_path / "s", force=True) as j:
+        assert j.rows == {}
+
+
+def test_run_campaign_folder_refuses_what_it_cannot_resume(tmp_path):
+    out = tmp_path / "out"
+    with pytest.raises(ResumeError, match="no interrupted campaign"):
+        run_campaign_folder(out, 2, resume=True)
+    out.mkdir()
+    (out / "summary.json").write_text("{}")
+    with pytest.raises(ResumeError, match="finished campaign"):
+        run_campaign_folder(out, 2, resume=True)
+    with pytest.raises(OutputExistsError):
+        run_campaign_folder(out, 2)
+    assert not staging_dir(out).exists()  # refused before anything was written
+
+
+@pytest.mark.parametrize(
+    ("make", "field"),
+    [
+        (lambda: ExecutorOptions(workers=0), "workers"),
+        (lambda: ExecutorOptions(backend="threads"), "backend"),
+        (lambda: ExecutorOptions(backend="dask"), "address"),
+        (lambda: ExecutorOptions(address="tcp://h:1"), "address"),
+        (lambda: ExecutorOptions.from_cluster("local:0"), "cluster"),
+        (lambda: ExecutorOptions.from_cluster("myhost:8786"), "cluster"),
+        (lambda: run_campaign_folder("x", 0), "scenes"),
+        (lambda: run_campaign_folder("x", 2, controllers=()), "controllers"),
+        (lambda: run_campaign_folder("x", 2, controllers=("none", "none")), "controllers"),
+    ],
+)
+def test_bad_options_name_the_field(make, field):
+    with pytest.raises(OptionsError) as err:
+        make()
+    assert err.value.field == field
+
+
+def test_cluster_text():
+    assert ExecutorOptions.from_cluster("local:3") == ExecutorOptions("dask-local", 3)
+    assert ExecutorOptions.from_cluster(" tcp://10.0.0.5:8786 ").address == "tcp://10.0.0.5:8786"
