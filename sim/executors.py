@@ -203,7 +203,8 @@ class _Dask:
         futures = self.client.map(fn, list(items), pure=False)
         index = {f.key: i for i, f in enumerate(futures)}
         try:
-            for fut, result in as_completed(futures, with_results=True):
+            done = as_completed(futures, loop=self.client.loop, with_results=True)
+            for fut, result in done:
                 yield index[fut.key], result
                 fut.release()
         finally:
