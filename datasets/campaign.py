@@ -9,8 +9,10 @@ scenes are later flown in: scene ``i`` depends only on (seed, i).
 from __future__ import annotations
 
 import copy
+import functools
 import os
 import tomllib
+from collections.abc import Callable
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -118,9 +120,19 @@ def draw_scenes(
     """``count`` random scenes; scene ``i`` depends only on ``seed`` and ``i``."""
     if count < 1:
         raise DatasetError(f"need at least one scene, got {count}")
+    draw = scene_drawer(seed, distribution)
+    return [draw(i) for i in range(count)]
+
+
+def scene_drawer(
+    seed: int = 0, distribution: str | os.PathLike[str] = "default"
+) -> Callable[[int], CampaignScene]:
+    """``draw(i)``: scene ``i`` of the campaign ``seed``, drawn on demand (the same scene
+    :func:`draw_scenes` returns at index ``i``). The distribution is read and checked here,
+    once."""
     dist = load_distribution(distribution)
     base = load_world(scene_file(dist.get("base", "empty")), textures=False)
-    return [_draw(dist, base, seed, i) for i in range(count)]
+    return functools.partial(_draw, dist, base, seed)
 
 
 def _draw(dist: dict[str, Any], base: World, seed: int, index: int) -> CampaignScene:

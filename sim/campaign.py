@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from quadavoid.datasets.campaign import CampaignScene, distribution_file, draw_scenes
+from quadavoid.datasets.campaign import CampaignScene, distribution_file, scene_drawer
 from quadavoid.errors import OptionsError
 from quadavoid.fileio import check_writable, write_text_atomic, write_with_atomic
 from quadavoid.sim.executors import ExecutorOptions, open_executor
@@ -283,17 +283,19 @@ def run_campaign(
     if executor is None:
         executor = ExecutorOptions(workers=workers)
     tic = time.perf_counter()
-    drawn = draw_scenes(scenes, seed, distribution)
-    tasks = []
-    for s in drawn:
-        missing = tuple(c for c in controllers if journal is None or (s.index, c) not in journal)
-        if missing:
-            tasks.append(SceneTask(s, missing, vision))
+    draw = scene_drawer(seed, distribution)  # a bad distribution fails before any start-up
+    todo = [
+        (i, missing)
+        for i in range(scenes)
+        if (missing := tuple(c for c in controllers if journal is None or (i, c) not in journal))
+    ]
+    # Drawn lazily: the executor's workers start flying while the later scenes are drawn.
+    tasks = (SceneTask(draw(i), missing, vision) for i, missing in todo)
     total = scenes * len(controllers)
     rows: list[dict[str, Any]] = [] if journal is None else list(journal.rows.values())
     bar = _Progress(progress, total, len(rows))
     flown = 0
-    if tasks:
+    if todo:
         with open_executor(executor) as ex:
             for _i, scene_rows in ex.imap_unordered(fly_scene, tasks):
                 for row in scene_rows:

@@ -1,7 +1,7 @@
 """Where a campaign's flights run: this process, local worker processes, or a Dask cluster.
 
 One small interface, chosen once at the edge from :class:`ExecutorOptions`:
-``executor.imap_unordered(fn, items)`` yields ``(index, fn(items[index]))`` as each task
+``executor.imap_unordered(fn, items)`` yields ``(i, fn(item_i))`` as each task
 finishes, in whatever order they finish. The caller never sees which backend ran a task; the
 flights themselves are pure functions of their inputs, so the results do not depend on it.
 
@@ -19,7 +19,7 @@ from __future__ import annotations
 import contextlib
 import re
 import signal
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from multiprocessing import get_context
@@ -88,9 +88,10 @@ class ExecutorOptions:
 
 class Executor(Protocol):
     def imap_unordered(
-        self, fn: Callable[[Any], Any], items: Sequence[Any]
+        self, fn: Callable[[Any], Any], items: Iterable[Any]
     ) -> Iterator[tuple[int, Any]]:
-        """Yield ``(i, fn(items[i]))`` for every i, each once, as the tasks finish."""
+        """Yield ``(i, fn(item_i))`` for the i-th item, each once, as the tasks finish; the
+        items are consumed lazily (a bounded number ahead of the results)."""
         ...
 
 
@@ -198,14 +199,30 @@ class _Dask:
     def imap_unordered(self, fn, items):
         from distributed import as_completed
 
-        # pure=False: two equal tasks are two flights, never merged by key; the scheduler
-        # re-runs a task whose worker is lost, and as_completed gives each future once.
-        futures = self.client.map(fn, list(items), pure=False)
-        index = {f.key: i for i, f in enumerate(futures)}
+        # Tasks are submitted as a bounded window ahead of the results, as items come (the
+        # caller may still be drawing them), never all at once: a campaign of 100 000 scenes
+        # does not hold 100 000 futures. pure=False: two equal tasks are two flights. The
+        # scheduler re-runs a task whose worker is lost; as_completed yields each future once.
+        todo = iter(enumerate(items))
+        window = max(64, 4 * sum(self.client.nthreads().values()))
+        live: dict[Any, tuple[int, Any]] = {}
+        done = as_completed(loop=self.client.loop, with_results=True)
+
+        def submit_next() -> None:
+            nxt = next(todo, None)
+            if nxt is not None:
+                fut = self.client.submit(fn, nxt[1], pure=False)
+                live[fut.key] = (nxt[0], fut)
+                done.add(fut)
+
+        for _ in range(window):
+            submit_next()
         try:
-            done = as_completed(futures, loop=self.client.loop, with_results=True)
             for fut, result in done:
-                yield index[fut.key], result
+                i, _ = live.pop(fut.key)
+                submit_next()
+                yield i, result
                 fut.release()
         finally:
-            self.client.cancel(futures)
+            if live:
+                self.client.cancel([f for _, f in live.values()])
