@@ -13,9 +13,9 @@ Heavy imports (numba, scikit-fuzzy, open3d) happen only when an engine or backen
 
 from quadavoid.avoidance.controller import (
     AvoidanceCommand,
-    Decision,
+    Manoeuvre,
     avoidance_command,
-    wrap_angle,
+    command_from_zone,
 )
 from quadavoid.avoidance.engines import CompiledEngine, Evaluation, SkfuzzyEngine, check_inputs
 from quadavoid.avoidance.errors import AvoidanceError
@@ -32,7 +32,7 @@ from quadavoid.avoidance.membership import (
     mirrored,
 )
 from quadavoid.avoidance.zone import (
-    Obstacle,
+    PointCluster,
     Zone,
     ZoneGeometry,
     ZoneOptions,
@@ -51,10 +51,10 @@ __all__ = [
     "AvoidanceError",
     "CompiledEngine",
     "ControllerDefinition",
-    "Decision",
     "Evaluation",
     "FuzzySystem",
-    "Obstacle",
+    "Manoeuvre",
+    "PointCluster",
     "RuleTable",
     "SkfuzzyEngine",
     "Variable",
@@ -65,11 +65,11 @@ __all__ = [
     "build_definition",
     "check_inputs",
     "cluster_points",
+    "command_from_zone",
     "default_definition",
     "mirrored",
     "obstacle_zone",
     "remove_outliers",
     "signed_theta",
-    "wrap_angle",
     "zone_geometry",
 ]

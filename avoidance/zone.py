@@ -13,8 +13,10 @@ Pipeline (one pass, plain arrays in and frozen dataclasses out):
 6. Fig. 4's geometry on Z: A (leftmost as seen from R), C (rightmost), B (nearest), d = |RB|,
    θ (signed supplement of ∠R-B-T), α1, α2, and the turn (right if α1 > α2, else left).
 
-Frames (DESIGN.md): earth x, y horizontal, z up; heading ψ counter-clockwise from +x. All the
-geometry is horizontal: z only enters the vertical regions. Angles are radians. Bearings and θ
+Frames (DESIGN.md): earth x, y horizontal, z up. ``heading`` is the direction of travel — the
+camera's optical axis, counter-clockwise from +x — not the body yaw ψ (the optical axis points
+45° left of body x: :func:`quadavoid.frames.heading_from_yaw`). All the geometry is
+horizontal: z only enters the vertical regions. Angles are radians. Bearings and θ
 are measured in the corridor frame: u = unit(T − R), "left" = u rotated +90° (counter-clockwise).
 """
 
@@ -65,8 +67,7 @@ class ZoneOptions:
     backend: str = "open3d"
 
     def __post_init__(self) -> None:
-        for name in ("look_ahead_m", "corridor_half_width_m", "cluster_eps_m",
-                     "outlier_std_ratio"):
+        for name in ("look_ahead_m", "corridor_half_width_m", "cluster_eps_m", "outlier_std_ratio"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise AvoidanceError(f"ZoneOptions.{name} must be finite and > 0, got {v}")
@@ -80,13 +81,15 @@ class ZoneOptions:
         if self.outlier_neighbors < 2 or self.cluster_min_points < 1:
             raise AvoidanceError("ZoneOptions: outlier_neighbors ≥ 2 and cluster_min_points ≥ 1")
         if self.backend not in BACKENDS:
-            raise AvoidanceError(f"ZoneOptions.backend must be one of {BACKENDS}, got "
-                                 f"{self.backend!r}")
+            raise AvoidanceError(
+                f"ZoneOptions.backend must be one of {BACKENDS}, got {self.backend!r}"
+            )
 
 
 @dataclass(frozen=True)
-class Obstacle:
-    """One obstacle's vertical region (Fig. 10's blue area)."""
+class PointCluster:
+    """One obstacle as seen: a cluster of keypoints and its vertical region (Fig. 10's blue
+    area). Not the true geometry (:class:`quadavoid.datasets.Obstacle`): only what was seen."""
 
     points_in_base: np.ndarray  # (N, 3) its keypoints
     hull_xy: np.ndarray  # (H, 2) convex hull in the horizontal plane, counter-clockwise
@@ -113,7 +116,7 @@ class Zone:
     """Result of :func:`obstacle_zone`: every obstacle found, the ones in the corridor, the zone
     (indices into ``obstacles``) and its geometry; ``geometry is None`` means fly to the target."""
 
-    obstacles: tuple[Obstacle, ...]
+    obstacles: tuple[PointCluster, ...]  # every cluster found, in label order
     in_corridor: tuple[int, ...]
     zone: tuple[int, ...]
     geometry: ZoneGeometry | None
@@ -144,8 +147,9 @@ def _remove_outliers_unique(points: np.ndarray, options: ZoneOptions) -> np.ndar
     if options.backend == "open3d":
         o3d = _open3d()
         pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
-        _, kept = pcd.remove_statistical_outlier(options.outlier_neighbors,
-                                                 options.outlier_std_ratio)
+        _, kept = pcd.remove_statistical_outlier(
+            options.outlier_neighbors, options.outlier_std_ratio
+        )
         mask = np.zeros(n, dtype=bool)
         mask[np.asarray(kept, dtype=np.int64)] = True
         return mask
@@ -237,8 +241,9 @@ def _check_vec(name: str, v: object, n: tuple[int, ...]) -> np.ndarray:
     return a
 
 
-def _corridor_frame(position: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray,
-                                                                        float]:
+def _corridor_frame(
+    position: np.ndarray, target: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, float]:
     rt = target[:2] - position[:2]
     length = float(np.hypot(*rt))
     if length < 1e-9:
@@ -296,8 +301,13 @@ def zone_geometry(
     i_b = int(np.argmin(dist))
     alpha1, alpha2 = float(bearing[i_a]), float(-bearing[i_c])
     return ZoneGeometry(
-        A=pts[i_a].copy(), B=pts[i_b].copy(), C=pts[i_c].copy(), d=float(dist[i_b]),
-        theta=signed_theta(position, pts[i_b], target), alpha1=alpha1, alpha2=alpha2,
+        A=pts[i_a].copy(),
+        B=pts[i_b].copy(),
+        C=pts[i_c].copy(),
+        d=float(dist[i_b]),
+        theta=signed_theta(position, pts[i_b], target),
+        alpha1=alpha1,
+        alpha2=alpha2,
         # Section 4, rule 1: α1 > α2 → right; a tie goes left.
         turn="right" if alpha1 > alpha2 else "left",
     )
@@ -313,7 +323,8 @@ def obstacle_zone(
     """Obstacles, corridor selection, zone and Fig. 4 geometry from base-frame keypoints.
 
     ``points_in_base`` (N, 3); ``position`` R and ``target`` T (3,) in the base frame;
-    ``heading`` ψ (rad, counter-clockwise from +x). Non-finite points are an error, not dropped.
+    ``heading`` the direction of travel, i.e. the optical axis (rad, counter-clockwise from +x;
+    not the yaw ψ). Non-finite points are an error, not dropped.
     """
     options = options or ZoneOptions()
     pts = np.asarray(points_in_base, dtype=np.float64)
@@ -347,8 +358,9 @@ def obstacle_zone(
     obstacles = []
     for lab in range(int(labels.max(initial=-1)) + 1):
         p = pts[labels == lab]
-        obstacles.append(Obstacle(p, convex_hull_xy(p[:, :2]), float(p[:, 2].min()),
-                                  float(p[:, 2].max())))
+        obstacles.append(
+            PointCluster(p, convex_hull_xy(p[:, :2]), float(p[:, 2].min()), float(p[:, 2].max()))
+        )
 
     # 4. Corridor R→T as a rectangle in the horizontal plane, inflated by the margin.
     w = options.corridor_half_width_m + options.corridor_margin_m
@@ -382,5 +394,9 @@ def obstacle_zone(
                 lo, hi = min(lo, blo), max(hi, bhi)
                 grown = True
     zone_pts = np.concatenate([obstacles[i].points_in_base for i in zone])
-    return Zone(tuple(obstacles), in_corridor, tuple(sorted(zone)),
-                zone_geometry(zone_pts, position, target))
+    return Zone(
+        tuple(obstacles),
+        in_corridor,
+        tuple(sorted(zone)),
+        zone_geometry(zone_pts, position, target),
+    )

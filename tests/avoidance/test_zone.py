@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from quadavoid.avoidance import (
     AvoidanceError,
     CompiledEngine,
-    Decision,
+    Manoeuvre,
     SkfuzzyEngine,
     ZoneOptions,
     avoidance_command,
@@ -29,13 +29,20 @@ T = np.array([20.0, 0.0, 2.0])
 
 def box(x0, x1, y0, y1, z0=0.0, z1=3.0, h=0.25):
     """Keypoints on the surface of an axis-aligned box, spacing h (like SIFT on a textured box)."""
+
     def axis(a, b):
         return np.linspace(a, b, round((b - a) / h) + 1)
 
     g = np.stack(np.meshgrid(axis(x0, x1), axis(y0, y1), axis(z0, z1), indexing="ij"), -1)
     p = g.reshape(-1, 3)
-    on = (np.isclose(p[:, 0], x0) | np.isclose(p[:, 0], x1) | np.isclose(p[:, 1], y0)
-          | np.isclose(p[:, 1], y1) | np.isclose(p[:, 2], z0) | np.isclose(p[:, 2], z1))
+    on = (
+        np.isclose(p[:, 0], x0)
+        | np.isclose(p[:, 0], x1)
+        | np.isclose(p[:, 1], y0)
+        | np.isclose(p[:, 1], y1)
+        | np.isclose(p[:, 2], z0)
+        | np.isclose(p[:, 2], z1)
+    )
     return p[on]
 
 
@@ -64,7 +71,7 @@ def test_box_dead_ahead_wider_on_the_left(engine):
     assert g.theta == pytest.approx(0.0, abs=1e-12)  # B on the line R→T
     assert g.alpha1 == pytest.approx(math.atan2(1.5, 6.0), abs=1e-12)
     assert g.alpha2 == pytest.approx(math.atan2(1.0, 6.0), abs=1e-12)
-    assert g.turn == "right" and cmd.decision is Decision.TURN_RIGHT  # α1 > α2
+    assert g.turn == "right" and cmd.manoeuvre is Manoeuvre.TURN_RIGHT  # α1 > α2
     # d = 6 m, θ = 0: 'zero' 0.9, 'far' 0.1 with Zero± → BR and R; the reference agrees.
     expected = SkfuzzyEngine().evaluate(6.0, 0.0, "right").heading_change_deg
     assert math.degrees(cmd.heading_change) == pytest.approx(expected, abs=0.01)
@@ -86,7 +93,7 @@ def test_points_seen_by_many_frames_are_not_all_outliers(engine, backend):
     )
     once = avoidance_command(pts, R, 0.0, T, engine, options)
     many = avoidance_command(np.tile(pts, (12, 1)), R, 0.0, T, engine, options)
-    assert many.decision is once.decision is Decision.TURN_RIGHT
+    assert many.manoeuvre is once.manoeuvre is Manoeuvre.TURN_RIGHT
     assert many.heading_change == pytest.approx(once.heading_change, abs=1e-12)
 
 
@@ -94,12 +101,12 @@ def test_forced_turn_overrides_the_alpha_rule(engine):
     pts = box(6.0, 7.0, -1.0, 1.5)  # α1 > α2: the rule says right
     free = avoidance_command(pts, R, 0.0, T, engine)
     forced = avoidance_command(pts, R, 0.0, T, engine, turn="left")
-    assert free.decision is Decision.TURN_RIGHT and forced.decision is Decision.TURN_LEFT
-    g = forced.zone.geometry
-    assert math.degrees(forced.heading_change) == pytest.approx(
-        engine.heading_change(g.d, math.degrees(g.theta), "left"), abs=1e-12
-    )
-    assert forced.heading_change > 0 > free.heading_change
+    assert free.manoeuvre is Manoeuvre.TURN_RIGHT and forced.manoeuvre is Manoeuvre.TURN_LEFT
+    # d = 6 m, θ = 0: the left system is the right one mirrored (section 4, "the analogous
+    # way"), so the forced left turn is the right turn's hand-worked centroid with its sign
+    # flipped (see test_box_dead_ahead_wider_on_the_left).
+    assert math.degrees(forced.heading_change) == pytest.approx(51.8239366963, abs=1e-6)
+    assert math.degrees(free.heading_change) == pytest.approx(-51.8239366963, abs=1e-6)
     with pytest.raises(AvoidanceError, match="turn must be"):
         avoidance_command(pts, R, 0.0, T, engine, turn="up")
 
@@ -121,9 +128,14 @@ def test_box_offset_left(engine):
     assert g.theta == pytest.approx(math.atan2(0.5, 5.0) + math.atan2(0.5, 15.0), abs=1e-12)
     assert g.alpha1 == pytest.approx(math.atan2(2.5, 5.0), abs=1e-12)
     assert g.alpha2 == pytest.approx(-math.atan2(0.5, 6.0), abs=1e-12)  # C is left of the line
-    assert cmd.decision is Decision.TURN_RIGHT and cmd.heading_change < 0
-    expected = engine.evaluate(g.d, math.degrees(g.theta), "right").heading_change_deg
-    assert math.degrees(cmd.heading_change) == pytest.approx(expected, abs=1e-12)
+    assert cmd.manoeuvre is Manoeuvre.TURN_RIGHT and cmd.heading_change < 0
+    # Hand-worked: d = 5.0249 m → zero 0.99751, far 0.00249 (near 0); θ = 7.6197° → Zero+
+    # 0.83067, RA 0.16933. Table 2 (right): Zero+/zero → BR 0.83067, Zero+/far and RA/zero →
+    # R max(0.00249, 0.16933), RA/far → LR 0.00249. Dense numeric centroid of that aggregate:
+    #   y = np.linspace(-90, 90, 1800001); agg = max(min(.83067, tri(y, -90, -45, -25)),
+    #   min(.16933, tri(y, -45, -25, -10)), min(.00249, tri(y, -25, -10, 0)))
+    #   (agg * y).sum() / agg.sum() → -50.8648829057 (memberships at full precision)
+    assert math.degrees(cmd.heading_change) == pytest.approx(-50.8648829057, abs=1e-6)
 
 
 def test_box_offset_right(engine):
@@ -135,13 +147,13 @@ def test_box_offset_right(engine):
     assert g.theta == pytest.approx(-(math.atan2(0.5, 5.0) + math.atan2(0.5, 15.0)), abs=1e-12)
     assert g.alpha1 == pytest.approx(-math.atan2(0.5, 6.0), abs=1e-12)
     assert g.alpha2 == pytest.approx(math.atan2(2.5, 5.0), abs=1e-12)
-    assert cmd.decision is Decision.TURN_LEFT and cmd.heading_change > 0
+    assert cmd.manoeuvre is Manoeuvre.TURN_LEFT and cmd.heading_change > 0
 
 
 def test_box_behind_and_beyond_look_ahead_are_ignored(engine):
     for pts in (box(-7.0, -6.0, -1.0, 1.0), box(16.0, 17.0, -1.0, 1.0)):
         cmd = avoidance_command(pts, R, 0.0, T, engine)
-        assert cmd.decision is Decision.FLY_TO_TARGET
+        assert cmd.manoeuvre is Manoeuvre.FLY_TO_TARGET
         assert cmd.heading_change == 0.0 and cmd.heading_cmd == 0.0
         assert cmd.zone.obstacles == ()  # dropped before clustering
 
@@ -149,13 +161,13 @@ def test_box_behind_and_beyond_look_ahead_are_ignored(engine):
 def test_box_outside_the_corridor_is_ignored(engine):
     cmd = avoidance_command(box(6.0, 7.0, 3.0, 4.0), R, 0.0, T, engine)
     assert len(cmd.zone.obstacles) == 1 and cmd.zone.in_corridor == ()
-    assert cmd.decision is Decision.FLY_TO_TARGET
+    assert cmd.manoeuvre is Manoeuvre.FLY_TO_TARGET
 
 
 def test_no_points_flies_to_target_on_the_target_bearing(engine):
     target = np.array([10.0, 10.0, 2.0])
     cmd = avoidance_command(np.zeros((0, 3)), R, 0.3, target, engine)
-    assert cmd.decision is Decision.FLY_TO_TARGET
+    assert cmd.manoeuvre is Manoeuvre.FLY_TO_TARGET
     assert cmd.heading_cmd == pytest.approx(math.pi / 4)
 
 
@@ -201,7 +213,7 @@ def test_outliers_are_dropped_and_vertical_regions_reported():
     assert xy(zone.geometry.B) == (6.0, 0.0)  # the stray point is not the nearest keypoint
     noise = rng.uniform([0, -8, 0], [15, 8, 4], size=(30, 3))
     mask = remove_outliers(np.concatenate([pts, noise]), ZoneOptions())
-    assert mask[: len(pts)].mean() > 0.97 and mask[len(pts):].mean() < 0.5
+    assert mask[: len(pts)].mean() > 0.97 and mask[len(pts) :].mean() < 0.5
 
 
 def test_floor_and_ceiling_outside_the_flight_slab_are_not_obstacles(engine):
@@ -217,7 +229,7 @@ def test_floor_and_ceiling_outside_the_flight_slab_are_not_obstacles(engine):
     assert {tuple(p) for p in ob.hull_xy} == {(6.0, -1.0), (7.0, -1.0), (7.0, 1.5), (6.0, 1.5)}
     assert (ob.z_min, ob.z_max) == (1.0, 3.0)  # the slab R_z ± 1 m
     only_floor = avoidance_command(np.concatenate([floor, ceiling]), R, 0.0, T, engine)
-    assert only_floor.decision is Decision.FLY_TO_TARGET
+    assert only_floor.manoeuvre is Manoeuvre.FLY_TO_TARGET
 
 
 def test_signed_theta_follows_the_slope_rule():
@@ -239,9 +251,11 @@ MIRROR = np.diag([1.0, -1.0, 1.0])
 @settings(max_examples=60, deadline=None)
 @given(
     boxes=st.lists(
-        st.tuples(st.floats(3.0, 13.0), st.floats(-4.0, 4.0), st.floats(0.5, 2.5),
-                  st.floats(0.5, 3.0)),
-        min_size=1, max_size=3,
+        st.tuples(
+            st.floats(3.0, 13.0), st.floats(-4.0, 4.0), st.floats(0.5, 2.5), st.floats(0.5, 3.0)
+        ),
+        min_size=1,
+        max_size=3,
     ),
     target_y=st.floats(-8.0, 8.0),
     heading=st.floats(-0.6, 0.6),
@@ -254,16 +268,19 @@ def test_mirroring_the_world_mirrors_the_decision(boxes, target_y, heading):
     mir = avoidance_command(pts @ MIRROR, R @ MIRROR, -heading, target @ MIRROR, engine)
     if cmd.zone.geometry is not None:
         assume(abs(cmd.zone.geometry.alpha1 - cmd.zone.geometry.alpha2) > 1e-9)  # ties go left
-    event(cmd.decision.value)  # --hypothesis-show-statistics: how often each case is drawn
-    flip = {Decision.TURN_LEFT: Decision.TURN_RIGHT, Decision.TURN_RIGHT: Decision.TURN_LEFT,
-            Decision.FLY_TO_TARGET: Decision.FLY_TO_TARGET}
-    assert mir.decision is flip[cmd.decision]
+    event(cmd.manoeuvre.value)  # --hypothesis-show-statistics: how often each case is drawn
+    flip = {
+        Manoeuvre.TURN_LEFT: Manoeuvre.TURN_RIGHT,
+        Manoeuvre.TURN_RIGHT: Manoeuvre.TURN_LEFT,
+        Manoeuvre.FLY_TO_TARGET: Manoeuvre.FLY_TO_TARGET,
+    }
+    assert mir.manoeuvre is flip[cmd.manoeuvre]
     assert mir.heading_change == pytest.approx(-cmd.heading_change, abs=1e-9)
     assert np.sign(mir.heading_change) == -np.sign(cmd.heading_change)
     assert mir.heading_cmd == pytest.approx(-cmd.heading_cmd, abs=1e-9)
-    if cmd.decision is Decision.TURN_RIGHT:
+    if cmd.manoeuvre is Manoeuvre.TURN_RIGHT:
         assert cmd.heading_change < 0  # right is clockwise: negative yaw change
-    if cmd.decision is Decision.TURN_LEFT:
+    if cmd.manoeuvre is Manoeuvre.TURN_LEFT:
         assert cmd.heading_change > 0
 
 
@@ -283,8 +300,13 @@ def test_open3d_and_scipy_backends_agree():
     except DependencyError as exc:
         pytest.skip(str(exc))
     rng = np.random.default_rng(5)
-    pts = np.concatenate([box(6.0, 7.0, -1.0, 1.5), box(9.0, 10.0, 3.0, 4.0),
-                          rng.uniform([0, -6, 0], [14, 6, 4], size=(25, 3))])
+    pts = np.concatenate(
+        [
+            box(6.0, 7.0, -1.0, 1.5),
+            box(9.0, 10.0, 3.0, 4.0),
+            rng.uniform([0, -6, 0], [14, 6, 4], size=(25, 3)),
+        ]
+    )
     o3d_opts, sp_opts = ZoneOptions(backend="open3d"), ZoneOptions(backend="scipy")
     np.testing.assert_array_equal(remove_outliers(pts, o3d_opts), remove_outliers(pts, sp_opts))
     np.testing.assert_array_equal(cluster_points(pts, o3d_opts), cluster_points(pts, sp_opts))
