@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from quadavoid.datasets.scene import DatasetError
-from quadavoid.datasets.world import World, load_world, scene_file, world_from_spec
+from quadavoid.datasets.world import SyntheticWorld, load_world, scene_file, world_from_spec
 
 _KEYS = {
     "": {
@@ -54,7 +54,8 @@ class CampaignScene:
     pixel_sigma: float  # px
     dropout: float  # fraction
 
-    def world(self, textures: bool = False) -> World:
+    def world(self, textures: bool = False) -> SyntheticWorld:
+        """The scene's world; ``textures`` only for rendered vision (flat grey faces otherwise)."""
         return world_from_spec(self.spec, source=f"campaign scene {self.index}", textures=textures)
 
 
@@ -123,7 +124,7 @@ def draw_scenes(
     return [_draw(dist, base, seed, i) for i in range(count)]
 
 
-def _draw(dist: dict[str, Any], base: World, seed: int, index: int) -> CampaignScene:
+def _draw(dist: dict[str, Any], base: SyntheticWorld, seed: int, index: int) -> CampaignScene:
     rng = np.random.default_rng([seed, index])
     a, d = base.path.start, base.path.goal
     along_dir = (d - a)[:2] / np.linalg.norm((d - a)[:2])

@@ -1,8 +1,10 @@
 """Declarative synthetic worlds: a corridor, boxes and poles, with seeded procedural textures.
 
 A scene file (TOML, in ``datasets/scenes/``) declares the camera, the path the camera flies
-and the geometry; :func:`load_world` turns it into textured quads (one per planar face) plus the
-true obstacle geometry that the collision checks and the ground truth use.
+and the geometry; :func:`load_world` turns it into a :class:`SyntheticWorld`: textured quads
+(one per planar face) plus the true obstacle geometry that the collision checks and the ground
+truth use. :class:`World` is the protocol that flights, vision and plots use of any world, this
+one or a real scene's reconstructed cloud (:mod:`quadavoid.datasets.real_world`).
 
 Frames: earth x, y horizontal, z up (DESIGN.md). A corridor is given by its 2-D centre line on
 the floor, its width and height; a box by centre, size (along its own x, y, z) and yaw; a pole by
@@ -16,7 +18,7 @@ import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import cv2
 import numpy as np
@@ -37,7 +39,7 @@ class Quad:
     u: np.ndarray  # (3,) first edge, metres
     v: np.ndarray  # (3,) second edge, metres
     texture: np.ndarray  # (H, W) uint8, spanning the whole quad
-    obstacle: int  # index into World.obstacles, or -1 for walls/floor/ceiling
+    obstacle: int  # index into SyntheticWorld.obstacles, or -1 for walls/floor/ceiling
     one_sided: bool  # cull when seen from behind (box faces); walls are seen from inside
 
     @property
@@ -106,7 +108,74 @@ class CameraPath:
 
 
 @dataclass(frozen=True)
-class World:
+class SurfacePoints:
+    """Points on a world's visible surfaces: what a camera could detect features on."""
+
+    points: np.ndarray  # (M, 3) earth frame, metres
+    normals: np.ndarray | None  # (M, 3) outward unit normals; None when unknown (a cloud)
+
+
+class World(Protocol):
+    """What the closed loop, vision and the plots know of a world, synthetic or real.
+
+    Two implementations: :class:`SyntheticWorld` (prisms from a scene file, exact faces) and
+    :class:`quadavoid.datasets.real_world.CloudWorld` (the points reconstructed from a real
+    scene, the only geometry known there).
+    """
+
+    @property
+    def name(self) -> str: ...
+
+    @property
+    def description(self) -> str: ...
+
+    @property
+    def path(self) -> CameraPath:
+        """The mission: start A, goal D and the body yaw at A."""
+        ...
+
+    @property
+    def camera(self) -> Camera: ...
+
+    @property
+    def obstacles(self) -> tuple[Obstacle, ...]:
+        """True solid prisms (they also occlude); empty for a cloud world."""
+        ...
+
+    @property
+    def quads(self) -> tuple[Quad, ...]:
+        """Textured faces a renderer can draw; empty when the world cannot be rendered."""
+        ...
+
+    @property
+    def cloud(self) -> np.ndarray:
+        """(N, 3) the geometry as points where there are no faces (a real scene's
+        reconstruction); (0, 3) for a world of prisms."""
+        ...
+
+    @property
+    def has_geometry(self) -> bool:
+        """Whether there is anything to hit."""
+        ...
+
+    @property
+    def collision_model(self) -> str:
+        """What :meth:`clearance` measures against, in words (for reports)."""
+        ...
+
+    def clearance(self, points: np.ndarray) -> np.ndarray:
+        """Distance (N,) from points (N, 3) to the nearest geometry (inf when there is none)."""
+        ...
+
+    def surface_points(self, density: float, rng: np.random.Generator) -> SurfacePoints:
+        """Feature points vision can see, ``density`` per m² of face where there are faces."""
+        ...
+
+
+@dataclass(frozen=True)
+class SyntheticWorld:
+    """A world built from a scene file: textured quads and the obstacles' exact prisms."""
+
     name: str
     description: str
     camera: Camera
@@ -116,12 +185,51 @@ class World:
     source: str
     spec: dict[str, Any] = field(default_factory=dict)
 
+    collision_model = "the obstacles' true faces"
+
+    @property
+    def cloud(self) -> np.ndarray:
+        return np.zeros((0, 3))
+
+    @property
+    def has_geometry(self) -> bool:
+        return bool(self.obstacles)
+
     def clearance(self, points: np.ndarray) -> np.ndarray:
         """Distance (N,) from points to the nearest obstacle (inf when there is none)."""
         pts = np.atleast_2d(points)
         if not self.obstacles:
             return np.full(len(pts), np.inf)
         return np.min([o.distance(pts) for o in self.obstacles], axis=0)
+
+    def surface_points(self, density: float, rng: np.random.Generator) -> SurfacePoints:
+        points, normals = surface_keypoints(self.obstacles, density, rng)
+        return SurfacePoints(points, normals)
+
+
+def surface_keypoints(
+    obstacles: tuple[Obstacle, ...], density: float, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
+    """Random feature points on the obstacles' side faces, ``density`` per m² (Poisson).
+
+    Returns (points (M, 3), outward unit normals (M, 3)).
+    """
+    pts, normals = [], []
+    for ob in obstacles:
+        foot = ob.footprint
+        h = ob.z_max - ob.z_min
+        for k in range(len(foot)):
+            a, b = foot[k], foot[(k + 1) % len(foot)]
+            edge = b - a
+            n = int(rng.poisson(density * np.linalg.norm(edge) * h))
+            s, z = rng.random(n), ob.z_min + h * rng.random(n)
+            xy = a + s[:, None] * edge
+            pts.append(np.column_stack([xy, z]))
+            normal = np.array([edge[1], -edge[0], 0.0]) / np.linalg.norm(edge)  # CCW: outward
+            normals.append(np.broadcast_to(normal, (n, 3)))
+    if not pts:
+        return np.zeros((0, 3)), np.zeros((0, 3))
+    return np.concatenate(pts), np.concatenate(normals)
 
 
 # ------------------------------------------------------------------------------------------
@@ -232,7 +340,7 @@ def _positive(where: str, value: Any) -> float:
     return float(value)
 
 
-def load_world(name_or_path: str | os.PathLike[str], textures: bool = True) -> World:
+def load_world(name_or_path: str | os.PathLike[str], textures: bool = True) -> SyntheticWorld:
     """Read a scene file (by built-in name or path) and build its (textured) world."""
     path = scene_file(name_or_path)
     try:
@@ -242,7 +350,9 @@ def load_world(name_or_path: str | os.PathLike[str], textures: bool = True) -> W
     return world_from_spec(spec, source=str(path), textures=textures)
 
 
-def world_from_spec(spec: dict[str, Any], source: str = "<spec>", textures: bool = True) -> World:
+def world_from_spec(
+    spec: dict[str, Any], source: str = "<spec>", textures: bool = True
+) -> SyntheticWorld:
     """Build a world from a parsed scene description (the TOML's tables).
 
     ``textures=False`` skips the procedural textures (flat grey faces): the geometry is the same,
@@ -292,7 +402,7 @@ def world_from_spec(spec: dict[str, Any], source: str = "<spec>", textures: bool
             obstacle = _box(where, item) if kind == "box" else _pole(where, item)
             quads += _prism_quads(obstacle, len(obstacles), rng)
             obstacles.append(obstacle)
-    return World(
+    return SyntheticWorld(
         name=str(spec.get("name", Path(source).stem)),
         description=str(spec.get("description", "")),
         camera=camera,

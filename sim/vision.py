@@ -17,16 +17,24 @@ itself. Every source is deterministic for a seed.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
 from quadavoid.calib import Camera
 from quadavoid.datasets.world import Obstacle, World
-from quadavoid.frames import R_BODY_FROM_CAM, invert_pose, pose_matrix, rotation_from_euler
-from quadavoid.frames import points_in_base_from_cam
+from quadavoid.errors import OptionsError
+from quadavoid.frames import (
+    invert_pose,
+    points_in_base_from_cam,
+    pose_matrix,
+    rotation_from_euler,
+    world_from_cam,
+)
 from quadavoid.recon.pose import projection_from_KRt, triangulate_linear
+from quadavoid.sim.params import SimulationError
 
 
 @dataclass(frozen=True)
@@ -45,12 +53,6 @@ class VisionFrame:
 def body_pose(state: np.ndarray) -> np.ndarray:
     """``T_world_from_body`` (4, 4) of a simulator state (16,)."""
     return pose_matrix(rotation_from_euler(*state[6:9]), state[0:3])
-
-
-def cam_pose(T_world_from_body: np.ndarray) -> np.ndarray:
-    T = np.array(T_world_from_body, dtype=np.float64, copy=True)
-    T[:3, :3] = T[:3, :3] @ R_BODY_FROM_CAM
-    return T
 
 
 @dataclass
@@ -83,32 +85,6 @@ class Odometry:
         self._drift_p = self._drift_p + self.rng.normal(0.0, sigma, 3)
         self._drift_a = self._drift_a + self.rng.normal(0.0, self.attitude_sigma, 3)
         return state[6:9] + self._drift_a, p + self._drift_p
-
-
-def surface_keypoints(
-    obstacles: tuple[Obstacle, ...], density: float, rng: np.random.Generator
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Random feature points on the obstacles' side and top faces, ``density`` per m².
-
-    Returns (points (M, 3), outward normals (M, 3), owning obstacle index (M,)).
-    """
-    pts, normals, owner = [], [], []
-    for i, ob in enumerate(obstacles):
-        foot = ob.footprint
-        h = ob.z_max - ob.z_min
-        for k in range(len(foot)):
-            a, b = foot[k], foot[(k + 1) % len(foot)]
-            edge = b - a
-            n = int(rng.poisson(density * np.linalg.norm(edge) * h))
-            s, z = rng.random(n), ob.z_min + h * rng.random(n)
-            xy = a + s[:, None] * edge
-            pts.append(np.column_stack([xy, z]))
-            normal = np.array([edge[1], -edge[0], 0.0]) / np.linalg.norm(edge)  # CCW: outward
-            normals.append(np.broadcast_to(normal, (n, 3)))
-            owner.append(np.full(n, i))
-    if not pts:
-        return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, int)
-    return np.concatenate(pts), np.concatenate(normals), np.concatenate(owner)
 
 
 def segment_hits_prism(
@@ -148,10 +124,26 @@ def segment_hits_prism(
     return enter < leave
 
 
+def in_view(
+    points: np.ndarray, T_world_from_cam: np.ndarray, camera: Camera, min_depth: float = 0.2
+) -> tuple[np.ndarray, np.ndarray]:
+    """The field of view: which points (N, 3) lie in front of the lens (depth > ``min_depth``)
+    and project inside the image, and their distorted pixels (N, 2) (NaN where behind)."""
+    T_cw = invert_pose(T_world_from_cam)
+    pc = points @ T_cw[:3, :3].T + T_cw[:3, 3]  # camera frame
+    seen = pc[:, 2] > min_depth
+    pixels = np.full((len(points), 2), np.nan)
+    if seen.any():
+        pixels[seen] = camera.project(pc[seen])
+        u, v = pixels[:, 0], pixels[:, 1]
+        with np.errstate(invalid="ignore"):
+            seen &= (u >= 0) & (u <= camera.width - 1) & (v >= 0) & (v <= camera.height - 1)
+    return seen, pixels
+
+
 def visible(
     points: np.ndarray,
     normals: np.ndarray | None,
-    owner: np.ndarray | None,
     T_world_from_cam: np.ndarray,
     camera: Camera,
     obstacles: tuple[Obstacle, ...],
@@ -159,21 +151,14 @@ def visible(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Which keypoints the camera sees, and their distorted pixels (M, 2).
 
-    A point is seen when its face turns towards the camera, it lies in front of the lens and
-    inside the image, and no obstacle (its own included) stands between it and the lens.
+    A point is seen when it is in the field of view (:func:`in_view`), its face turns towards
+    the camera (where ``normals`` are known), and no obstacle (its own included) stands between
+    it and the lens.
     """
     centre = T_world_from_cam[:3, 3]
-    T_cw = invert_pose(T_world_from_cam)
-    pc = points @ T_cw[:3, :3].T + T_cw[:3, 3]
-    seen = pc[:, 2] > min_depth
+    seen, pixels = in_view(points, T_world_from_cam, camera, min_depth)
     if normals is not None:  # points on faces: only faces turned towards the camera are seen
         seen &= np.einsum("ij,ij->i", normals, centre - points) > 0
-    pixels = np.full((len(points), 2), np.nan)
-    if seen.any():
-        pixels[seen] = camera.project(pc[seen])
-        u, v = pixels[:, 0], pixels[:, 1]
-        with np.errstate(invalid="ignore"):
-            seen &= (u >= 0) & (u <= camera.width - 1) & (v >= 0) & (v <= camera.height - 1)
     idx = np.flatnonzero(seen)
     for ob in obstacles:
         if idx.size == 0:
@@ -191,13 +176,7 @@ class OracleVision:
     accumulates = False  # every frame is the whole truth: nothing to remember
 
     def __init__(self, world: World, density: float = 8.0, seed: int = 0):
-        cloud = getattr(world, "cloud", None)  # a real scene's reconstructed points
-        if cloud is not None:
-            self.points = cloud
-        else:
-            self.points, _, _ = surface_keypoints(
-                world.obstacles, density, np.random.default_rng(seed)
-            )
+        self.points = world.surface_points(density, np.random.default_rng(seed)).points
 
     def observe(self, t: float, state: np.ndarray) -> VisionFrame:
         return VisionFrame(t, self.points, True)
@@ -229,13 +208,8 @@ class PointsVision:
         self.world = world
         self.camera = world.camera
         self.rng = np.random.default_rng(seed)
-        cloud = getattr(world, "cloud", None)
-        if cloud is not None:  # a real scene: its reconstructed points are the keypoints
-            self.points, self.normals, self.owner = cloud, None, None
-        else:
-            self.points, self.normals, self.owner = surface_keypoints(
-                world.obstacles, density, self.rng
-            )
+        surface = world.surface_points(density, self.rng)  # a real scene: its cloud
+        self.points, self.normals = surface.points, surface.normals
         self.pixel_sigma = pixel_sigma
         self.dropout = dropout
         self.min_points = min_points
@@ -246,13 +220,11 @@ class PointsVision:
 
     def observe(self, t: float, state: np.ndarray) -> VisionFrame:
         attitude_est, position_est = self.odometry.update(state)
-        T_true = cam_pose(body_pose(state))
-        seen, pixels = visible(
-            self.points, self.normals, self.owner, T_true, self.camera, self.world.obstacles
-        )
+        T_true = world_from_cam(body_pose(state))
+        seen, pixels = visible(self.points, self.normals, T_true, self.camera, self.world.obstacles)
         seen &= self.rng.random(len(seen)) >= self.dropout
         noisy = pixels + self.rng.normal(0.0, self.pixel_sigma, pixels.shape)
-        T_est = cam_pose(pose_matrix(rotation_from_euler(*attitude_est), position_est))
+        T_est = world_from_cam(pose_matrix(rotation_from_euler(*attitude_est), position_est))
         key = _keyframe(self._history, position_est, self.min_baseline)
         self._history.append((seen, noisy, T_est, attitude_est, position_est))
         _trim(self._history, position_est, self.min_baseline)
@@ -333,6 +305,11 @@ class RenderVision:
         from quadavoid.datasets.render import Renderer, RenderOptions
         from quadavoid.recon import FeatureOptions, TwoViewOptions
 
+        if not world.quads:
+            raise SimulationError(
+                f"render vision needs a world with faces to draw; {world.name} has none "
+                "(a real scene's cloud): use points or oracle vision"
+            )
         self.world = world
         self.camera = world.camera
         self.renderer = Renderer(world)
@@ -351,10 +328,10 @@ class RenderVision:
 
         attitude_est, position_est = self.odometry.update(state)
         image = self.renderer.render(
-            cam_pose(body_pose(state)), self.render_options, self.rng
+            world_from_cam(body_pose(state)), self.render_options, self.rng
         ).image
         feats = extract_features(image, self.feature_options)
-        T_est = cam_pose(pose_matrix(rotation_from_euler(*attitude_est), position_est))
+        T_est = world_from_cam(pose_matrix(rotation_from_euler(*attitude_est), position_est))
         key = _keyframe(self._history, position_est, self.min_baseline_m)
         self._history.append((feats, attitude_est, position_est))
         _trim(self._history, position_est, self.min_baseline_m)
@@ -385,19 +362,39 @@ class RenderVision:
         return VisionFrame(t, pts, True, "", feats.keypoints, image, T_est)
 
 
-VISION_MODES = ("render", "points", "oracle")
+class VisionSource(Protocol):
+    """What the loop asks of a vision source: one :class:`VisionFrame` per camera frame."""
+
+    name: str
+    # Whether a frame sees only part of the obstacles (recent frames are kept together) or the
+    # whole truth at once (nothing to remember).
+    accumulates: bool
+
+    def observe(self, t: float, state: np.ndarray) -> VisionFrame: ...
+
+
+# name → factory(world, seed, pixel_sigma, dropout); the noise levels apply to points vision.
+VISION: dict[str, Callable[[World, int, float, float], VisionSource]] = {
+    "render": lambda world, seed, pixel_sigma, dropout: RenderVision(world, seed=seed),
+    "points": lambda world, seed, pixel_sigma, dropout: PointsVision(
+        world, seed=seed, pixel_sigma=pixel_sigma, dropout=dropout
+    ),
+    "oracle": lambda world, seed, pixel_sigma, dropout: OracleVision(world, seed=seed),
+}
+VISION_MODES = tuple(VISION)
+
+
+def check_vision_mode(mode: str) -> None:
+    """Raise :class:`OptionsError` (field ``vision``) unless ``mode`` is in :data:`VISION`."""
+    if mode not in VISION:
+        raise OptionsError(
+            "vision", f"names an unknown vision mode {mode!r}; known: {', '.join(VISION)}"
+        )
 
 
 def make_vision(
     mode: str, world: World, seed: int = 0, pixel_sigma: float = 0.5, dropout: float = 0.2
-) -> OracleVision | PointsVision | RenderVision:
+) -> VisionSource:
     """The vision source ``mode`` (one of :data:`VISION_MODES`) for ``world``."""
-    if mode == "oracle":
-        return OracleVision(world, seed=seed)
-    if mode == "points":
-        return PointsVision(world, seed=seed, pixel_sigma=pixel_sigma, dropout=dropout)
-    if mode == "render":
-        return RenderVision(world, seed=seed)
-    from quadavoid.sim.params import SimulationError
-
-    raise SimulationError(f"unknown vision mode {mode!r}; known: {', '.join(VISION_MODES)}")
+    check_vision_mode(mode)
+    return VISION[mode](world, seed, pixel_sigma, dropout)

@@ -9,9 +9,9 @@ import pytest
 from typer.testing import CliRunner
 
 from quadavoid.cli import app
-from quadavoid.sim import SimulationError
+from quadavoid.datasets import DatasetError, real_world
+from quadavoid.errors import OptionsError
 from quadavoid.sim.loop import LoopOptions, fly_world
-from quadavoid.sim.real import real_world
 
 pytestmark = pytest.mark.data
 
@@ -19,7 +19,7 @@ pytestmark = pytest.mark.data
 def test_middlebury_temple_is_avoided(dataset):
     # templeRing's cameras are 3 cm apart around a 15 cm temple: --baseline 2 m scales the
     # cloud up to a 10 m obstacle, which the straight line to the goal runs into.
-    world = real_world(dataset("middlebury_templeRing"), "0:2", baseline=2.0)
+    world = real_world(dataset("middlebury_templeRing"), (0, 2), baseline_m=2.0)
     assert world.info["points"] > 100
     straight = fly_world(world, LoopOptions(vision="oracle", controller="none")).summary()
     assert straight["collision"]
@@ -29,7 +29,7 @@ def test_middlebury_temple_is_avoided(dataset):
 
 
 def test_kitti_pair_is_flown_without_collision(dataset):
-    world = real_world(dataset("kitti_odometry_07_frames0000-0059"), "30:32")
+    world = real_world(dataset("kitti_odometry_07_frames0000-0059"), (30, 32))
     # Metric scale from KITTI's poses: 0.66 m between the two frames.
     assert world.info["baseline_m"] == pytest.approx(0.6637, abs=1e-3)
     s = fly_world(world, LoopOptions(vision="points")).summary()
@@ -41,10 +41,20 @@ def test_kitti_pair_is_flown_without_collision(dataset):
 
 
 def test_real_scene_errors(dataset, tmp_path):
-    with pytest.raises(SimulationError, match=r"frames 0\.\.59"):
-        real_world(dataset("kitti_odometry_07_frames0000-0059"), "58:60")
-    with pytest.raises(SimulationError, match="--baseline"):
-        real_world(dataset("euroc_V1_01_easy_static_sample"), "0:5")  # no ground-truth poses
+    with pytest.raises(DatasetError, match=r"frames 0\.\.59"):
+        real_world(dataset("kitti_odometry_07_frames0000-0059"), (58, 60))
+    with pytest.raises(DatasetError, match="baseline_m"):
+        real_world(dataset("euroc_V1_01_easy_static_sample"), (0, 5))  # no ground-truth poses
+    for kwargs, field in (
+        ({"frames": (3, 3)}, "frames"),
+        ({"frames": (-1, 2)}, "frames"),
+        ({"goal_distance_m": float("nan")}, "goal_distance_m"),
+        ({"baseline_m": 0.0}, "baseline_m"),
+        ({"goal": (1.0, 2.0)}, "goal"),
+    ):
+        with pytest.raises(OptionsError) as info:  # refused before the scene is read
+            real_world(tmp_path / "missing", **kwargs)
+        assert info.value.field == field
     out = tmp_path / "x"
     result = CliRunner().invoke(
         app,
