@@ -4,7 +4,9 @@ Table 3 airframe (:class:`QuadParams`), DC motors behind a voltage limiter (:cla
 Eq. 7–9 dynamics integrated by fixed-step RK4, Eq. 10 PID with Table 1 gains (:class:`Gains`),
 an outer loop that flies along the camera's optical axis, wind, and the O → A → D scenario of
 Fig. 10. One batched implementation (numba kernels over a leading batch axis) serves a single
-vehicle and thousands.
+vehicle and thousands. The closed loop with vision and avoidance: :mod:`quadavoid.sim.loop`
+(controllers in :mod:`quadavoid.sim.controllers`); the ``fly`` and ``campaign`` commands:
+:mod:`quadavoid.sim.actions`.
 
     >>> from quadavoid import sim
     >>> flight = sim.fly_scenario("empty")
@@ -23,12 +25,13 @@ from quadavoid.sim.params import (
     validate_dt,
 )
 from quadavoid.sim.scenario import (
-    SCENES,
     STAGES,
     FlightResult,
     Scenario,
     fly_scenario,
     get_scene,
+    mission_scenario,
+    scene_names,
     step_metrics,
 )
 from quadavoid.sim.simulate import (
@@ -47,7 +50,6 @@ from quadavoid.sim.wind import WIND_KINDS, Wind
 __all__ = [
     "AUX_NAMES",
     "MODES",
-    "SCENES",
     "STAGES",
     "STATE_NAMES",
     "VISION_MODES",
@@ -68,7 +70,9 @@ __all__ = [
     "fly_scenario",
     "get_scene",
     "hover_state",
+    "mission_scenario",
     "rk4_step",
+    "scene_names",
     "simulate",
     "split_commands",
     "step_metrics",

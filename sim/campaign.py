@@ -23,7 +23,8 @@ import numpy as np
 
 from quadavoid.datasets.campaign import CampaignScene, draw_scenes
 from quadavoid.fileio import check_writable, write_text_atomic, write_with_atomic
-from quadavoid.sim.loop import CONTROLLERS, LoopOptions, fly_world
+from quadavoid.sim.controllers import CONTROLLERS
+from quadavoid.sim.loop import LoopOptions, fly_world
 from quadavoid.sim.params import SimulationError
 from quadavoid.sim.wind import Wind
 
@@ -36,9 +37,10 @@ FILES = ("flights.csv", "summary.json", "campaign.png")
 
 
 def fly_task(scene: CampaignScene, controller: str, vision: str) -> dict[str, Any]:
-    """Fly one scene with one controller; a row of ``flights.csv``."""
+    """Fly one scene with one controller (a :data:`~quadavoid.sim.controllers.CONTROLLERS`
+    name); a row of ``flights.csv``."""
     tic = time.perf_counter()
-    world = scene.world(textures=vision == "render")
+    world = scene.world(textures=vision == "render")  # only rendered vision needs textures
     options = LoopOptions(
         vision=vision,
         controller=controller,
@@ -108,7 +110,7 @@ def run_campaign(
     seed: int = 0,
     vision: str = "points",
     workers: int = 1,
-    controllers: tuple[str, ...] = CONTROLLERS,
+    controllers: tuple[str, ...] = tuple(CONTROLLERS),
     distribution: str | os.PathLike[str] = "default",
     on_flight: Callable[[dict[str, Any]], None] | None = None,
 ) -> CampaignResult:

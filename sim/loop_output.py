@@ -55,7 +55,8 @@ def write_loop_flight(
 def _zone_hulls(lf: LoopFlight) -> list[np.ndarray]:
     """The obstacle zone's horizontal hulls, each frame where one was found (Fig. 10's blue)."""
     hulls = []
-    for zone in lf.log.zones:
+    for record in lf.log:
+        zone = record.decision.zone
         if zone is None or zone.geometry is None:
             continue
         for i in zone.zone:
@@ -64,7 +65,7 @@ def _zone_hulls(lf: LoopFlight) -> list[np.ndarray]:
 
 
 def _keypoints(lf: LoopFlight, limit: int = 4000) -> np.ndarray:
-    pts = [p for p in lf.log.points if p is not None and len(p)]
+    pts = [r.points for r in lf.log if len(r.points)]
     if not pts:
         return np.zeros((0, 3))
     allp = np.concatenate(pts)
@@ -99,8 +100,8 @@ def plot_fig10(lf: LoopFlight, path: Path) -> None:
             lw=0,
             label="obstacle zone" if k == 0 else None,
         )
-    cloud = getattr(lf.world, "cloud", None)
-    if cloud is not None and len(cloud):
+    cloud = lf.world.cloud
+    if len(cloud):
         c = cloud[:: max(1, len(cloud) // 5000)]
         ax3.scatter(c[:, 0], c[:, 1], c[:, 2], s=1, c="0.45", alpha=0.4)
         ax2.scatter(c[:, 0], c[:, 1], s=1, c="0.45", alpha=0.4, label="real cloud")
@@ -165,14 +166,14 @@ def _rerun(lf: LoopFlight, path: Path, rate_hz: float = 30.0) -> None:
     ok = np.all(np.isfinite(f.sim.state), axis=1)
     rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     rec.log("world/path", rr.LineStrips3D([p[ok]], colors=[[40, 120, 220]]), static=True)
-    cloud = getattr(lf.world, "cloud", None)
+    cloud = lf.world.cloud
     s = f.scenario
     rec.log(
         "world/waypoints",
         rr.Points3D([s.start, s.waypoints[0], s.waypoints[-1]], radii=0.1, labels=["O", "A", "D"]),
         static=True,
     )
-    if cloud is not None and len(cloud):
+    if len(cloud):
         rec.log(
             "world/cloud", rr.Points3D(cloud, colors=[[120, 120, 120]], radii=0.02), static=True
         )
@@ -191,14 +192,15 @@ def _rerun(lf: LoopFlight, path: Path, rate_hz: float = 30.0) -> None:
         columns=rr.Transform3D.columns(translation=p[idx], quaternion=quat),
     )
     log = lf.log
-    for i, t in enumerate(log.t):
-        rec.set_time("time", duration=t)
-        pts = log.points[i] if i < len(log.points) else None
-        if pts is not None and len(pts):
-            rec.log("world/keypoints", rr.Points3D(pts, colors=[[220, 30, 30]], radii=0.03))
-        zone = log.zones[i] if i < len(log.zones) else None
+    for record in log:
+        rec.set_time("time", duration=record.t)
+        if len(record.points):
+            rec.log(
+                "world/keypoints", rr.Points3D(record.points, colors=[[220, 30, 30]], radii=0.03)
+            )
+        zone = record.decision.zone
         if zone is not None and zone.geometry is not None:
-            z = p[min(np.searchsorted(f.t, t), len(p) - 1), 2]
+            z = p[min(np.searchsorted(f.t, record.t), len(p) - 1), 2]
             hulls = [zone.obstacles[j].hull_xy for j in zone.zone]
             rec.log(
                 "world/zone",
@@ -212,12 +214,9 @@ def _rerun(lf: LoopFlight, path: Path, rate_hz: float = 30.0) -> None:
             )
         else:
             rec.log("world/zone", rr.Clear(recursive=False))
-        cmd = log.heading_cmd[i] if i < len(log.heading_cmd) else np.nan
-        rec.log(
-            "commands/heading_cmd_deg", rr.Scalars(np.degrees(cmd) if np.isfinite(cmd) else np.nan)
-        )
-        d = log.d[i] if i < len(log.d) else np.nan
-        rec.log("commands/d_m", rr.Scalars(d))
+        cmd = record.decision.heading
+        rec.log("commands/heading_cmd_deg", rr.Scalars(np.nan if cmd is None else np.degrees(cmd)))
+        rec.log("commands/d_m", rr.Scalars(record.decision.d))
     for frame in log.frames:
         rec.set_time("time", duration=frame.t)
         if frame.image is not None:

@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
+from quadavoid.datasets.world import World, builtin_scenes, load_world
 from quadavoid.sim.params import Gains, MotorParams, QuadParams, SimOptions, SimulationError
 from quadavoid.sim.simulate import ExitStatus, HeadingSource, SimResult, simulate
 from quadavoid.sim.wind import Wind
@@ -15,15 +16,15 @@ from quadavoid.sim.wind import Wind
 class Scenario:
     """A mission: take off from ``start`` and fly through ``waypoints`` in order.
 
-    Fig. 10: O (0, 0, 0) → A (0, 0, 3) take-off ("OA"), then A → D (20, 20, 3). Obstacle scenes
-    of the later issues add ``obstacles``; this issue only flies the empty one.
+    Fig. 10: O (0, 0, 0) → A (0, 0, 3) take-off ("OA"), then A → D (20, 20, 3). A world's
+    mission (:func:`mission_scenario`) is this shape with the world's A and D; its obstacles are
+    the closed loop's business (:func:`quadavoid.sim.loop.fly_world`), not the scenario's.
     """
 
     name: str
     start: tuple[float, float, float] = (0.0, 0.0, 0.0)  # O [m]
     waypoints: tuple[tuple[float, float, float], ...] = ((0.0, 0.0, 3.0), (20.0, 20.0, 3.0))
     start_yaw: float = 0.0  # ψ at O [rad]; 0 puts the camera on the bearing 45°, toward D
-    obstacles: tuple = field(default=())  # filled by the obstacle scenes of later issues
     description: str = ""
 
     def __post_init__(self) -> None:
@@ -38,19 +39,38 @@ class Scenario:
         return np.asarray(self.waypoints[-1], dtype=float)
 
 
-SCENES: dict[str, Scenario] = {
-    "empty": Scenario("empty", description="O → A (0,0,3) → D (20,20,3), no obstacles (Fig. 10)"),
-}
+def mission_scenario(world: World) -> Scenario:
+    """The mission of ``world``: from the ground below A, take off to A, fly to D (Fig. 10)."""
+    start = tuple(float(v) for v in world.path.start)
+    goal = tuple(float(v) for v in world.path.goal)
+    return Scenario(
+        world.name,
+        start=(start[0], start[1], 0.0),
+        waypoints=(start, goal),
+        start_yaw=world.path.yaw,
+        description=world.description,
+    )
+
+
+def scene_names() -> list[str]:
+    """The built-in scenes (``datasets/scenes/``) that :func:`get_scene` can fly: the ones
+    without obstacles (a scenario is flown without vision or avoidance)."""
+    return [n for n in builtin_scenes() if not load_world(n, textures=False).has_geometry]
 
 
 def get_scene(name: str) -> Scenario:
-    """The built-in scene ``name``; an unknown name raises with the known ones listed."""
-    try:
-        return SCENES[name]
-    except KeyError:
-        raise SimulationError(
-            f"unknown scene {name!r}; known scenes: {', '.join(sorted(SCENES))}"
-        ) from None
+    """The mission of the built-in obstacle-free scene ``name`` (``empty``: Fig. 10's path).
+
+    An unknown name, or a scene with obstacles, raises with the known ones listed.
+    """
+    if name in builtin_scenes():
+        world = load_world(name, textures=False)
+        if not world.has_geometry:
+            return mission_scenario(world)
+    raise SimulationError(
+        f"unknown scene {name!r}; known scenes: {', '.join(scene_names())} (scenes with "
+        "obstacles are flown with vision in the loop: quadavoid.sim.loop.fly_world)"
+    )
 
 
 # Stage names of Fig. 10: OA departure, AB flight to the target, BC avoiding, CD to the target.

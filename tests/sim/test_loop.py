@@ -8,17 +8,19 @@ import numpy as np
 import pytest
 
 from quadavoid.datasets import load_world, world_from_spec
+from quadavoid.datasets.world import surface_keypoints
+from quadavoid.errors import OptionsError
+from quadavoid.frames import world_from_cam
 from quadavoid.sim import SimulationError
 from quadavoid.sim import loop as loop_module
-from quadavoid.sim.loop import LoopOptions, fly_world, potential_heading
+from quadavoid.sim.controllers import potential_heading
+from quadavoid.sim.loop import LoopOptions, fly_world
 from quadavoid.sim.vision import (
     Odometry,
     PointsVision,
     VisionFrame,
     body_pose,
-    cam_pose,
     segment_hits_prism,
-    surface_keypoints,
     visible,
 )
 
@@ -26,6 +28,17 @@ from quadavoid.sim.vision import (
 @pytest.fixture(scope="module")
 def demo():
     return load_world("demo", textures=False)
+
+
+def _distance_to_demo_box(p):
+    """Distance (N,) from points (N, 3) to the demo's box, from its faces: centre (10, 10),
+    2 × 2 m turned 45°, z from 0 to 4 m (datasets/scenes/demo.toml). In the box's own axes
+    the distance to a solid box is the norm of the per-axis excess over the half-sizes."""
+    c, s = np.cos(np.pi / 4), np.sin(np.pi / 4)
+    dx, dy = p[:, 0] - 10.0, p[:, 1] - 10.0
+    u, v = c * dx + s * dy, -s * dx + c * dy
+    excess = np.maximum(np.abs(np.column_stack([u, v, p[:, 2] - 2.0])) - [1.0, 1.0, 2.0], 0.0)
+    return np.linalg.norm(excess, axis=1)
 
 
 def _bars(summary):
@@ -40,10 +53,10 @@ def test_demo_is_avoided(demo, vision):
     s = lf.summary()
     _bars(s)
     assert s["stages"]["BC"][0] > s["stages"]["OA"][1]  # avoidance starts after take-off
-    # The clearance is the exact distance to the box: recompute from the trajectory.
+    # The clearance is the exact distance to the box: recompute it from the box's faces.
     p = lf.flight.positions
     p = p[np.all(np.isfinite(p), axis=1)]
-    assert s["min_clearance_m"] == pytest.approx(demo.obstacles[0].distance(p).min())
+    assert s["min_clearance_m"] == pytest.approx(_distance_to_demo_box(p).min(), abs=1e-9)
 
 
 @pytest.mark.slow
@@ -59,23 +72,49 @@ def test_straight_baseline_hits_the_demo_box(demo):
     assert s["collision"] and s["status"] == "collided" and s["min_clearance_m"] == 0.0
 
 
-def test_vision_failures_hold_then_forget_and_never_end_the_flight(demo, monkeypatch):
-    class Blind:
-        name, accumulates, camera = "blind", True, demo.camera
+def test_vision_lost_holds_then_forgets_and_never_ends_the_flight(demo, monkeypatch):
+    # Vision sees the whole box for its first SEEN frames, then fails on every frame after.
+    SEEN = 20
+    box_points = demo.surface_points(8.0, np.random.default_rng(0)).points
 
-        def __init__(self, *args, **kwargs):
+    class Lost:
+        name, accumulates = "lost", False
+
+        def __init__(self):
             self.calls = 0
 
         def observe(self, t, state):
             self.calls += 1
+            if self.calls <= SEEN:
+                return VisionFrame(t, box_points, True)
             return VisionFrame(t, np.zeros((0, 3)), False, "synthetic failure")
 
-    monkeypatch.setattr(loop_module, "make_vision", lambda *a, **k: Blind())
-    lf = fly_world(demo, LoopOptions(vision="points"))
+    monkeypatch.setattr(loop_module, "make_vision", lambda *a, **k: Lost())
+    options = LoopOptions(vision="points")
+    lf = fly_world(demo, options)
+    records = lf.log.records
     s = lf.summary()
-    assert s["vision_failures"] == s["vision_frames"] > 100  # every frame failed, counted
-    assert s["status"] in ("collided", "reached")  # flown to the end, not aborted
-    assert lf.log.decision.count("fly_to_target") == len(lf.log.decision)
+    assert s["vision_frames"] == len(records) > 100
+    assert s["vision_failures"] == len(records) - SEEN  # every lost frame counted
+    # While it sees: the box 13 m ahead on the line is in the zone, the fuzzy controller turns.
+    seen = records[:SEEN]
+    assert all(r.ok and r.num_points == len(box_points) for r in seen)
+    assert all(r.decision.name in ("turn_left", "turn_right") for r in seen)
+    t_lost = seen[-1].t
+    after = records[SEEN:]
+    held = [r for r in after if r.t - t_lost < options.hold_s - 1e-6]
+    forgotten = [r for r in after if r.t - t_lost > options.hold_s + 1e-6]
+    # Hold: for hold_s the last points are reused, and the controller keeps avoiding on them.
+    assert len(held) >= 8
+    for r in held:
+        np.testing.assert_array_equal(r.points, box_points)
+        assert r.decision.name in ("turn_left", "turn_right")
+    # Forget: past hold_s the controller sees nothing and flies to the target.
+    assert len(forgotten) > 100
+    assert all(r.num_points == 0 and r.decision.name == "fly_to_target" for r in forgotten)
+    # The flight was not aborted: the loop kept deciding to the simulator's last step.
+    assert s["status"] in ("collided", "reached")
+    assert records[-1].t == pytest.approx(lf.flight.time_s, abs=1.0 / options.camera_rate_hz)
 
 
 @pytest.mark.parametrize("noisy_odometry", [False, True])
@@ -99,11 +138,11 @@ def test_points_vision_triangulates_the_box(demo, noisy_odometry):
 
 def test_occlusion_and_field_of_view(demo):
     rng = np.random.default_rng(0)
-    pts, normals, owner = surface_keypoints(demo.obstacles, 10.0, rng)
+    pts, normals = surface_keypoints(demo.obstacles, 10.0, rng)
     state = np.zeros(16)
     state[0:3] = [3.0, 3.0, 3.0]
-    T = cam_pose(body_pose(state))
-    seen, pixels = visible(pts, normals, owner, T, demo.camera, demo.obstacles)
+    T = world_from_cam(body_pose(state))
+    seen, pixels = visible(pts, normals, T, demo.camera, demo.obstacles)
     # Only the faces turned towards the camera (two of the four sides) can be seen.
     facing = np.einsum("ij,ij->i", normals, T[:3, 3] - pts) > 0
     assert seen.any() and not (seen & ~facing).any()
@@ -136,7 +175,12 @@ def test_goal_inside_an_obstacle_is_refused():
 
 
 def test_bad_loop_options():
-    with pytest.raises(SimulationError, match="unknown controller"):
+    with pytest.raises(OptionsError, match="unknown controller") as info:
         LoopOptions(controller="magic")
-    with pytest.raises(SimulationError, match="camera_rate_hz"):
+    assert info.value.field == "controller"
+    with pytest.raises(OptionsError, match="camera_rate_hz") as info:
         LoopOptions(camera_rate_hz=0)
+    assert info.value.field == "camera_rate_hz"
+    with pytest.raises(OptionsError, match="unknown vision") as info:
+        LoopOptions(vision="sonar")
+    assert info.value.field == "vision"

@@ -1,0 +1,108 @@
+"""The loop's controllers: one interface, the fuzzy side hysteresis, the registry."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from quadavoid.errors import OptionsError
+from quadavoid.frames import yaw_from_heading
+from quadavoid.sim import controllers as controllers_module
+from quadavoid.sim.controllers import (
+    CONTROLLERS,
+    FuzzyController,
+    PotentialController,
+    StraightController,
+    make_controller,
+)
+
+GOAL = np.array([20.0, 0.0, 2.0])
+# Hand-worked for d = 6 m, θ = 0 (B straight ahead on the line R→T): 'zero' 0.9, 'far' 0.1,
+# Table 2's Zero± row → BR and R; the centroid of max(min(.9, BR), min(.1, R)) is −51.82°
+# (numeric snippet in tests/avoidance/test_zone.py); the left turn is its mirror image.
+RIGHT_DEG, LEFT_DEG = -51.8239366963, 51.8239366963
+
+
+def box(x0, x1, y0, y1, z0=0.0, z1=3.0, h=0.25):
+    """Keypoints on the faces of an axis-aligned box, spacing h."""
+    g = np.stack(
+        np.meshgrid(*(np.linspace(a, b, round((b - a) / h) + 1) for a, b in
+                      ((x0, x1), (y0, y1), (z0, z1))), indexing="ij"),
+        -1,
+    ).reshape(-1, 3)  # fmt: skip
+    on = np.zeros(len(g), bool)
+    for axis, (a, b) in enumerate(((x0, x1), (y0, y1), (z0, z1))):
+        on |= np.isclose(g[:, axis], a) | np.isclose(g[:, axis], b)
+    return g[on]
+
+
+def state_at_origin():
+    """Level at (0, 0, 2), the optical axis along +x (towards GOAL)."""
+    s = np.zeros(16)
+    s[0:3] = [0.0, 0.0, 2.0]
+    s[8] = yaw_from_heading(0.0)
+    return s
+
+
+def test_fuzzy_side_hysteresis_by_hand():
+    c = FuzzyController(GOAL)
+    s = state_at_origin()
+    # y from −1.5 to 1 m at 6 m: C further out than A, α2 = 14.0° > α1 = 9.5° → left.
+    wider_right = box(6.0, 7.0, -1.5, 1.0)
+    # y from −1 to 1.5 m: α1 = 14.0° > α2 = 9.5°, the rule says right, but by 4.6° only.
+    slightly_wider_left = box(6.0, 7.0, -1.0, 1.5)
+    # y from −1 to 4 m: α1 = 33.7°, α2 = 9.5°: right leads by 24° > switch_margin_deg (10°).
+    much_wider_left = box(6.0, 7.0, -1.0, 4.0)
+
+    d = c.decide(0.0, s, wider_right)
+    assert d.name == "turn_left" and math.degrees(d.heading) == pytest.approx(LEFT_DEG, abs=1e-6)
+    assert d.d == pytest.approx(6.0) and d.theta == pytest.approx(0.0, abs=1e-12)
+    assert d.zone.geometry.turn == "left"
+    # Committed to the left: a zone that leans right by less than the margin keeps it, and the
+    # forced side gives the left turn's heading on that same zone.
+    d = c.decide(0.1, s, slightly_wider_left)
+    assert d.zone.geometry.turn == "right"
+    assert d.name == "turn_left" and math.degrees(d.heading) == pytest.approx(LEFT_DEG, abs=1e-6)
+    # The other side clearly wider: switch.
+    d = c.decide(0.2, s, much_wider_left)
+    assert d.name == "turn_right"
+    assert math.degrees(d.heading) == pytest.approx(RIGHT_DEG, abs=1e-6)
+    # Committed right now; clear of obstacles (no points) for less than commit_release_s ...
+    assert c.decide(0.5, s, np.zeros((0, 3))).name == "fly_to_target"
+    assert c.decide(0.9, s, wider_right).name == "turn_right"  # ... the side is kept
+    # ... then commit_release_s (1 s) after the last turn (at 0.9 s): a fresh choice by α1 > α2.
+    assert c.decide(1.5, s, np.zeros((0, 3))).heading is None
+    assert c.decide(2.0, s, wider_right).name == "turn_left"
+
+
+def test_fuzzy_computes_the_zone_once_per_frame(monkeypatch):
+    calls = []
+    real = controllers_module.obstacle_zone
+
+    def counting(*args, **kwargs):
+        calls.append(1)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(controllers_module, "obstacle_zone", counting)
+    c = FuzzyController(GOAL)
+    s = state_at_origin()
+    c.decide(0.0, s, box(6.0, 7.0, -1.5, 1.0))
+    c.decide(0.1, s, box(6.0, 7.0, -1.0, 1.5))  # the forced side: still one zone
+    assert len(calls) == 2
+
+
+def test_baselines_and_registry():
+    s = state_at_origin()
+    straight = StraightController()
+    assert not straight.looks
+    assert straight.decide(0.0, s, box(6.0, 7.0, -1.0, 1.0)).heading is None
+    # The potential field pushes away from a point left of the line: a heading right of +x.
+    d = PotentialController(GOAL).decide(0.0, s, np.array([[3.0, 0.5, 2.0]]))
+    assert d.name == "repel" and d.heading < 0
+    assert set(CONTROLLERS) == {"fuzzy", "none", "potential"}
+    assert isinstance(make_controller("none", GOAL), StraightController)
+    with pytest.raises(OptionsError, match="unknown controller 'magic'") as info:
+        make_controller("magic", GOAL)
+    assert info.value.field == "controller"
