@@ -1,6 +1,9 @@
 """Vision in the loop (the C → S blocks of Fig. 9): what the vehicle's camera tells it.
 
-Three sources of obstacle points in the base frame, one interface (``observe``):
+Three sources of obstacle points in the base frame behind one interface
+(:class:`VisionSource`: ``observe(t, state) -> VisionFrame``), chosen by name from :data:`VISION`.
+Oracle and points vision ask the world (:class:`quadavoid.datasets.World`) for its surface
+points, render vision draws its quads:
 
 * :class:`OracleVision` — the true obstacle surfaces (an upper bound: no noise, no field of view);
 * :class:`PointsVision` — the obstacles' 3-D keypoints projected into the real camera (field of

@@ -105,7 +105,8 @@ def test_vision_lost_holds_then_forgets_and_never_ends_the_flight(demo, monkeypa
     held = [r for r in after if r.t - t_lost < options.hold_s - 1e-6]
     forgotten = [r for r in after if r.t - t_lost > options.hold_s + 1e-6]
     # Hold: for hold_s the last points are reused, and the controller keeps avoiding on them.
-    assert len(held) >= 8
+    # (Frames fall on the simulator's 1/30 s decision grid: 0.1 or 0.133 s apart, 7+ in 1 s.)
+    assert len(held) >= 7
     for r in held:
         np.testing.assert_array_equal(r.points, box_points)
         assert r.decision.name in ("turn_left", "turn_right")
@@ -114,7 +115,7 @@ def test_vision_lost_holds_then_forgets_and_never_ends_the_flight(demo, monkeypa
     assert all(r.num_points == 0 and r.decision.name == "fly_to_target" for r in forgotten)
     # The flight was not aborted: the loop kept deciding to the simulator's last step.
     assert s["status"] in ("collided", "reached")
-    assert records[-1].t == pytest.approx(lf.flight.time_s, abs=1.0 / options.camera_rate_hz)
+    assert lf.flight.time_s - 0.14 < records[-1].t <= lf.flight.time_s  # within a frame period
 
 
 @pytest.mark.parametrize("noisy_odometry", [False, True])
