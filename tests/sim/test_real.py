@@ -40,7 +40,7 @@ def test_kitti_pair_is_flown_without_collision(dataset):
     assert 3.0 < np.median(depth) < 60.0
 
 
-def test_real_scene_errors(dataset, tmp_path):
+def test_real_world_errors(dataset, tmp_path):
     with pytest.raises(DatasetError, match=r"frames 0\.\.59"):
         real_world(dataset("kitti_odometry_07_frames0000-0059"), (58, 60))
     with pytest.raises(DatasetError, match="baseline_m"):
@@ -55,6 +55,9 @@ def test_real_scene_errors(dataset, tmp_path):
         with pytest.raises(OptionsError) as info:  # refused before the scene is read
             real_world(tmp_path / "missing", **kwargs)
         assert info.value.field == field
+
+
+def test_fly_cli_refuses_a_malformed_pair(dataset, tmp_path):
     out = tmp_path / "x"
     result = CliRunner().invoke(
         app,
