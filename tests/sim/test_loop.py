@@ -10,11 +10,11 @@ import pytest
 from quadavoid.datasets import load_world, world_from_spec
 from quadavoid.datasets.world import surface_keypoints
 from quadavoid.errors import OptionsError
-from quadavoid.frames import world_from_cam
+from quadavoid.frames import world_from_cam, yaw_from_heading
 from quadavoid.sim import SimulationError
 from quadavoid.sim import loop as loop_module
 from quadavoid.sim.controllers import potential_heading
-from quadavoid.sim.loop import LoopOptions, fly_world
+from quadavoid.sim.loop import LoopOptions, PointMemory, fly_world
 from quadavoid.sim.vision import (
     Odometry,
     PointsVision,
@@ -116,6 +116,26 @@ def test_vision_lost_holds_then_forgets_and_never_ends_the_flight(demo, monkeypa
     # The flight was not aborted: the loop kept deciding to the simulator's last step.
     assert s["status"] in ("collided", "reached")
     assert lf.flight.time_s - 0.14 < records[-1].t <= lf.flight.time_s  # within a frame period
+
+
+def test_memory_keeps_points_out_of_view_longer(demo):
+    # Camera at (0, 0, 3) looking along +x: (6, 0, 3) is dead ahead, (0, 6, 3) abeam (out of
+    # its ~77° field of view). Both were seen at t = 0; vision then fails (no new estimate).
+    state = np.zeros(16)
+    state[0:3] = [0.0, 0.0, 3.0]
+    state[8] = yaw_from_heading(0.0)
+    T = world_from_cam(body_pose(state))
+    ahead, abeam = np.array([[6.0, 0.0, 3.0]]), np.array([[0.0, 6.0, 3.0]])
+    memory = PointMemory(LoopOptions(), demo.camera, accumulates=True)
+    both = memory.update(0.0, VisionFrame(0.0, np.vstack([ahead, abeam]), True, "", None, None, T))
+    assert len(both) == 2
+    lost = VisionFrame(0.5, np.zeros((0, 3)), False, "lost", None, None, T)
+    assert len(memory.update(0.5, lost)) == 2  # within hold_s: everything is held
+    # Past hold_s (1 s): a point in view must be seen again to stay; one out of view cannot be
+    # re-observed and is kept until out_of_view_memory_s (5 s).
+    np.testing.assert_array_equal(memory.update(1.5, lost), abeam)
+    np.testing.assert_array_equal(memory.update(4.9, lost), abeam)
+    assert len(memory.update(5.1, lost)) == 0
 
 
 @pytest.mark.parametrize("noisy_odometry", [False, True])
