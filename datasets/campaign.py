@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from quadavoid.datasets.scene import DatasetError
-from quadavoid.datasets.world import World, load_world, scene_file, world_from_spec
+from quadavoid.datasets.world import SyntheticWorld, load_world, scene_file, world_from_spec
 
 _KEYS = {
     "": {
@@ -56,7 +56,8 @@ class CampaignScene:
     pixel_sigma: float  # px
     dropout: float  # fraction
 
-    def world(self, textures: bool = False) -> World:
+    def world(self, textures: bool = False) -> SyntheticWorld:
+        """The scene's world; ``textures`` only for rendered vision (flat grey faces otherwise)."""
         return world_from_spec(self.spec, source=f"campaign scene {self.index}", textures=textures)
 
 
@@ -135,7 +136,7 @@ def scene_drawer(
     return functools.partial(_draw, dist, base, seed)
 
 
-def _draw(dist: dict[str, Any], base: World, seed: int, index: int) -> CampaignScene:
+def _draw(dist: dict[str, Any], base: SyntheticWorld, seed: int, index: int) -> CampaignScene:
     rng = np.random.default_rng([seed, index])
     a, d = base.path.start, base.path.goal
     along_dir = (d - a)[:2] / np.linalg.norm((d - a)[:2])

@@ -28,6 +28,7 @@ import numpy as np
 from quadavoid.datasets.campaign import CampaignScene, distribution_file, scene_drawer
 from quadavoid.errors import OptionsError
 from quadavoid.fileio import check_writable, write_text_atomic, write_with_atomic
+from quadavoid.sim.controllers import CONTROLLERS
 from quadavoid.sim.executors import ExecutorOptions, open_executor
 from quadavoid.sim.features import narrowest_gap_m
 from quadavoid.sim.journal import (
@@ -38,7 +39,7 @@ from quadavoid.sim.journal import (
     publish,
     staging_dir,
 )
-from quadavoid.sim.loop import CONTROLLERS, LoopOptions, fly_world
+from quadavoid.sim.loop import LoopOptions, fly_world
 from quadavoid.sim.stats import paired_tests, wilson_interval
 from quadavoid.sim.wind import Wind
 
@@ -64,9 +65,10 @@ FILES = ("flights.csv", "summary.json", "campaign.png")
 
 
 def fly_task(scene: CampaignScene, controller: str, vision: str) -> dict[str, Any]:
-    """Fly one scene with one controller; a row of ``flights.csv``."""
+    """Fly one scene with one controller (a :data:`~quadavoid.sim.controllers.CONTROLLERS`
+    name); a row of ``flights.csv``."""
     tic = time.perf_counter()
-    world = scene.world(textures=vision == "render")
+    world = scene.world(textures=vision == "render")  # only rendered vision needs textures
     options = LoopOptions(
         vision=vision,
         controller=controller,
@@ -264,7 +266,7 @@ def run_campaign(
     seed: int = 0,
     vision: str = "points",
     workers: int = 1,
-    controllers: tuple[str, ...] = CONTROLLERS,
+    controllers: tuple[str, ...] = tuple(CONTROLLERS),
     distribution: str | os.PathLike[str] = "default",
     on_flight: Callable[[dict[str, Any]], None] | None = None,
     executor: ExecutorOptions | None = None,
@@ -355,7 +357,7 @@ def run_campaign_folder(
     *,
     seed: int = 0,
     vision: str = "points",
-    controllers: tuple[str, ...] = CONTROLLERS,
+    controllers: tuple[str, ...] = tuple(CONTROLLERS),
     distribution: str | os.PathLike[str] = "default",
     executor: ExecutorOptions | None = None,
     resume: bool = False,

@@ -1,0 +1,125 @@
+"""Signals and concurrent writers never leave half-written or mixed outputs.
+
+The commands build their output folder in a hidden staging sibling and publish it with one
+rename. These tests interrupt real CLI processes (``python -m quadavoid.cli``) while the staging
+folder is being computed and while it is being written, and race two writers for one output.
+No test depends on wall-clock deadlines: they poll the file system with a generous overall
+timeout and act on what they see.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.slow
+
+TIMEOUT_S = 900.0  # overall bound of one poll; generous for a loaded 2-core machine
+
+
+def _start(args: list[str], cwd: Path) -> subprocess.Popen:
+    env = dict(os.environ, HOME=str(cwd / "home"), QUADAVOID_DEBUG="0")
+    return subprocess.Popen(
+        [sys.executable, "-m", "quadavoid.cli", *args],
+        cwd=cwd,
+        env=env,
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def _staging(parent: Path, name: str) -> list[Path]:
+    return sorted(parent.glob(f".{name}.staging-*"))
+
+
+def _wait_for(predicate, proc: subprocess.Popen, what: str) -> None:
+    deadline = time.monotonic() + TIMEOUT_S
+    while not predicate():
+        if proc.poll() is not None:
+            out, err = proc.communicate()
+            pytest.fail(f"the run ended (exit {proc.returncode}) before {what}: {err[-2000:]}")
+        if time.monotonic() > deadline:
+            proc.kill()
+            pytest.fail(f"timed out waiting for {what}")
+        time.sleep(0.02)
+
+
+def _files_in_staging(parent: Path, name: str) -> bool:
+    return any(any(p.rglob("*.*")) for p in _staging(parent, name))
+
+
+def _assert_interrupted_cleanly(proc: subprocess.Popen, sig: int, parent: Path, name: str):
+    out, err = proc.communicate(timeout=TIMEOUT_S)
+    expected = 130 if sig == signal.SIGINT else 143
+    assert proc.returncode == expected, err
+    assert "Traceback" not in err, err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error: "), err
+    assert not (parent / name).exists(), "a half-written output was published"
+    assert _staging(parent, name) == [], "the staging folder was left behind"
+    leftovers = [p.name for p in parent.iterdir() if p.name not in ("home",)]
+    assert leftovers == [], leftovers
+
+
+@pytest.mark.data
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+@pytest.mark.parametrize("phase", ["compute", "write"])
+def test_reconstruct_interrupted_leaves_nothing(dataset, tmp_path, sig, phase):
+    kitti = dataset("kitti_odometry_07_frames0000-0059")
+    proc = _start(["reconstruct", str(kitti), "--step", "4", "--out", "rec"], tmp_path)
+    if phase == "compute":
+        _wait_for(lambda: bool(_staging(tmp_path, "rec")), proc, "the staging folder")
+    else:
+        _wait_for(lambda: _files_in_staging(tmp_path, "rec"), proc, "the first written file")
+    proc.send_signal(sig)
+    _assert_interrupted_cleanly(proc, sig, tmp_path, "rec")
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+@pytest.mark.parametrize("phase", ["compute", "write"])
+def test_campaign_interrupted_leaves_nothing(tmp_path, sig, phase):
+    args = ["campaign", "--scenes", "40", "--controllers", "fuzzy", "--workers", "2"]
+    proc = _start([*args, "--out", "camp"], tmp_path)
+    if phase == "compute":
+        _wait_for(lambda: bool(_staging(tmp_path, "camp")), proc, "the staging folder")
+    else:
+        _wait_for(lambda: _files_in_staging(tmp_path, "camp"), proc, "the first written file")
+    proc.send_signal(sig)
+    _assert_interrupted_cleanly(proc, sig, tmp_path, "camp")
+
+
+@pytest.mark.parametrize("rounds", [3])
+def test_two_concurrent_writers_one_wins_nothing_mixed(tmp_path, rounds):
+    """Two `dataset synth` runs into the same --out: exactly one publishes, the other says
+    "already exists"; the published folder is one run's complete output."""
+    for k in range(rounds):
+        cwd = tmp_path / f"round{k}"
+        cwd.mkdir()
+        common = ["dataset", "synth", "--scene", "empty", "--frames", "3", "--out", "scene"]
+        a = _start([*common, "--seed", "1"], cwd)
+        b = _start([*common, "--seed", "2"], cwd)
+        results = [(p, *p.communicate(timeout=TIMEOUT_S)) for p in (a, b)]
+        codes = sorted(p.returncode for p, _, _ in results)
+        assert codes == [0, 2], [(p.returncode, err) for p, _, err in results]
+        loser_err = next(err for p, _, err in results if p.returncode == 2)
+        assert "already exists" in loser_err
+        assert "Traceback" not in loser_err
+        assert _staging(cwd, "scene") == []
+        from quadavoid.datasets import load_scene
+
+        scene = load_scene(cwd / "scene")
+        assert len(scene) == 3
+        # One run's frames, not a mix: every image decodes and the checksums in scene.json
+        # (written by the same run as the images) all match.
+        from quadavoid.datasets import verify_scene
+
+        report = verify_scene(cwd / "scene")
+        assert report["ok"], report["problems"]
