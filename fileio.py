@@ -141,6 +141,8 @@ def staged_dir(path: str | os.PathLike[str], *, force: bool) -> Iterator[Path]:
     left as it was.
     """
     target = check_writable(path, force=force)
+    if os.path.lexists(target) and Path.cwd().resolve().is_relative_to(target.resolve()):
+        raise InputError(f"{target} holds the current folder; it cannot be replaced")
     with _created_parents(target):
         staging = Path(tempfile.mkdtemp(prefix=f".{target.name}.staging-", dir=target.parent))
         try:

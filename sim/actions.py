@@ -13,8 +13,9 @@ exits; ``progress(stage, done, total)`` is called on long work.
 
 from __future__ import annotations
 
+import contextlib
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -22,16 +23,12 @@ from typing import Any
 from quadavoid.datasets.real_world import check_real_inputs, real_world
 from quadavoid.datasets.world import World, load_world
 from quadavoid.errors import OptionsError
-from quadavoid.sim.campaign import (
-    CampaignResult,
-    check_campaign_outputs,
-    run_campaign,
-    write_campaign,
-)
+from quadavoid.fileio import atomic_path, staged_dir
+from quadavoid.sim.campaign import CampaignResult, run_campaign, run_campaign_folder
 from quadavoid.sim.controllers import CONTROLLERS, check_controller_name
+from quadavoid.sim.executors import ExecutorOptions
 from quadavoid.sim.loop import LoopFlight, LoopOptions, fly_world
 from quadavoid.sim.loop_output import write_loop_flight
-from quadavoid.sim.output import check_outputs
 from quadavoid.sim.vision import check_vision_mode
 from quadavoid.sim.wind import Wind
 
@@ -158,28 +155,68 @@ def fly_world_of(options: FlyOptions, progress: Progress | None = None) -> World
     return load_world(options.scene, textures=options.vision_mode == "render")
 
 
+@contextlib.contextmanager
+def _flight_outputs(options: FlyOptions) -> Iterator[tuple[Path, Path | None] | None]:
+    """Where one flight writes: ``(staging folder, rerun temp path)``, published on success.
+
+    The folder ``out`` is built in a staging sibling and published whole; a recording outside
+    it is written to a temporary sibling of its own and renamed after the folder. Both are
+    claimed before the flight, so an unwritable path fails before any simulation.
+    """
+    if options.out is None:
+        yield None
+        return
+    out = Path(options.out)
+    rerun = None if options.rerun is None else Path(options.rerun)
+    inside = rerun is not None and rerun.resolve().is_relative_to(out.resolve())
+    with contextlib.ExitStack() as stack:
+        rerun_tmp = None
+        if rerun is not None and not inside:
+            rerun_tmp = stack.enter_context(atomic_path(rerun, force=options.force))
+        staging = stack.enter_context(staged_dir(out, force=options.force))
+        if inside:
+            rerun_tmp = staging / rerun.resolve().relative_to(out.resolve())
+        yield staging, rerun_tmp
+
+
 def fly(options: FlyOptions, progress: Progress | None = None) -> FlyReport:
     """Fly one scene with vision in the loop (take off O → A, then avoid on A → D); write
-    flight.json, trajectory.csv (and trajectory.png, the .rrd) when ``options.out`` is set."""
+    flight.json, trajectory.csv (and trajectory.png, the .rrd) when ``options.out`` is set.
+
+    The output folder is published whole when everything is written, or not at all."""
     loop_options = options.loop_options()
-    if options.out is not None:  # fail before flying
-        check_outputs(
-            Path(options.out), plot=options.plot, rerun_path=options.rerun, force=options.force
+    with _flight_outputs(options) as targets:
+        world = fly_world_of(options, progress)
+        flight = fly_world(
+            world,
+            loop_options,
+            wind=options.wind,
+            keep_frames=options.rerun is not None,
+            progress=progress,
         )
-    world = fly_world_of(options, progress)
-    flight = fly_world(
-        world,
-        loop_options,
-        wind=options.wind,
-        keep_frames=options.rerun is not None,
-        progress=progress,
-    )
-    written: dict[str, str] = {}
-    if options.out is not None:
-        written = write_loop_flight(
-            flight, options.out, plot=options.plot, rerun_path=options.rerun, force=options.force
-        )
+        written: dict[str, str] = {}
+        if targets is not None:
+            staging, rerun_tmp = targets
+            final = {str(staging): str(options.out)}
+            if rerun_tmp is not None:
+                final[str(rerun_tmp)] = str(options.rerun)
+            written = write_loop_flight(
+                flight,
+                staging,
+                plot=options.plot,
+                rerun_path=rerun_tmp,
+                force=True,
+                published=lambda p: _final_path(p, final),
+            )
     return FlyReport(flight, written)
+
+
+def _final_path(path: str, final: dict[str, str]) -> str:
+    """A staged file's published path."""
+    for staged, target in final.items():
+        if path == staged or path.startswith(staged + "/"):
+            return target + path[len(staged) :]
+    return path
 
 
 # ---------------------------------------------------------------------------------------------
@@ -196,8 +233,12 @@ class CampaignOptions:
     seed: int = 0  # campaign seed: scene i depends on (seed, i) only
     vision: str = "points"  # points, render or oracle
     workers: int = 1  # local worker processes (results do not depend on it)
+    # A Dask cluster instead of local processes: "local:K" (a LocalCluster of K workers) or a
+    # scheduler address ("tcp://host:8786"). Results do not depend on it either.
+    cluster: str | None = None
     distribution: str | Path = "default"  # a distribution name or .toml file (datasets/)
     controllers: tuple[str, ...] = tuple(CONTROLLERS)  # flown on every scene, in this order
+    resume: bool = False  # continue the interrupted campaign of ``out`` (same parameters)
     force: bool = False  # replace existing outputs
 
     def __post_init__(self) -> None:
@@ -205,8 +246,8 @@ class CampaignOptions:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise OptionsError(name, f"must be an integer ≥ 1, got {v!r}")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int):
-            raise OptionsError("seed", f"must be an integer, got {self.seed!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise OptionsError("seed", f"must be an integer ≥ 0, got {self.seed!r}")
         check_vision_mode(self.vision)
         if not self.controllers:
             raise OptionsError("controllers", "must name at least one controller")
@@ -214,6 +255,15 @@ class CampaignOptions:
             check_controller_name(name, "controllers")
         if len(set(self.controllers)) != len(self.controllers):
             raise OptionsError("controllers", f"names one twice: {', '.join(self.controllers)}")
+        if self.resume and self.out is None:
+            raise OptionsError("resume", "needs the campaign's output folder (out)")
+        self.executor()  # a bad cluster is an error before anything starts
+
+    def executor(self) -> ExecutorOptions:
+        """Where the flights run: the cluster if one is named, else ``workers`` processes."""
+        if self.cluster is not None:
+            return ExecutorOptions.from_cluster(self.cluster)
+        return ExecutorOptions(workers=self.workers)
 
 
 @dataclass(frozen=True)
@@ -221,7 +271,7 @@ class CampaignReport:
     """What ``campaign`` did: every flight's row, the summary, the files written."""
 
     result: CampaignResult
-    outputs: dict[str, str]  # kind (flights, plot, summary) → path
+    outputs: dict[str, str]  # kind (flights, params, plot, summary) → path
 
     def to_dict(self) -> dict[str, Any]:
         """summary.json's numbers plus ``outputs`` (JSON-ready)."""
@@ -229,32 +279,28 @@ class CampaignReport:
 
 
 def campaign(options: CampaignOptions, progress: Progress | None = None) -> CampaignReport:
-    """Fly ``options.scenes`` random scenes with every controller; write the results when
-    ``options.out`` is set. ``progress("flying", done, total)`` after each flight."""
-    if options.out is not None:
-        check_campaign_outputs(Path(options.out), force=options.force)
-    total = options.scenes * len(options.controllers)
-    done = 0
+    """Fly ``options.scenes`` random scenes with every controller.
 
-    def on_flight(_row: dict[str, Any]) -> None:
-        nonlocal done
-        done += 1
-        if progress is not None:
-            progress("flying", done, total)
-
-    result = run_campaign(
-        options.scenes,
+    With ``options.out`` the flights stream into the campaign's staging folder and the folder
+    is published whole at the end (:func:`~quadavoid.sim.campaign.run_campaign_folder`); an
+    interrupted campaign keeps its staging folder, which ``resume`` continues. Without ``out``
+    nothing is written. ``progress(text, done, total)`` after each flight.
+    """
+    common = dict(
         seed=options.seed,
         vision=options.vision,
-        workers=options.workers,
         controllers=options.controllers,
         distribution=options.distribution,
-        on_flight=on_flight,
+        executor=options.executor(),
+        progress=progress,
     )
-    written: dict[str, str] = {}
-    if options.out is not None:
-        written = write_campaign(result, options.out, force=options.force)
-    return CampaignReport(result, written)
+    if options.out is None:
+        result = run_campaign(options.scenes, **common)
+        return CampaignReport(result, {})
+    result = run_campaign_folder(
+        options.out, options.scenes, resume=options.resume, force=options.force, **common
+    )
+    return CampaignReport(result, dict(result.outputs))
 
 
 __all__ = [

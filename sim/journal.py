@@ -32,6 +32,7 @@ from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any
 
+from quadavoid import fileio
 from quadavoid.errors import OptionsError, OutputExistsError, QuadavoidError
 
 PARAMS_FILE = "campaign.json"
@@ -181,25 +182,11 @@ class FlightJournal:
 
 
 def publish(staging: str | os.PathLike[str], out: str | os.PathLike[str], *, force: bool) -> Path:
-    """Move the finished ``staging`` folder onto ``out`` with one rename.
-
-    An existing ``out`` is refused unless ``force``; then it is moved aside first and removed
-    only once the new folder is in place, so a failure never loses both.
-    """
-    staging, out = Path(staging), Path(out)
+    """Drop the journal's lock and publish the finished ``staging`` folder as ``out``
+    (:func:`quadavoid.fileio.publish`: one rename, never over something that appeared)."""
+    staging = Path(staging)
     (staging / _LOCK).unlink(missing_ok=True)
-    if not out.exists():
-        os.rename(staging, out)
-        return out
-    if not force:
-        raise OutputExistsError(f"{out} already exists; overwrite it with force")
-    old = out.parent / f".{out.name}.old"
-    if old.exists():
-        shutil.rmtree(old)
-    os.rename(out, old)
-    os.rename(staging, out)
-    shutil.rmtree(old, ignore_errors=True)
-    return out
+    return fileio.publish(staging, Path(out), force=force)
 
 
 @contextlib.contextmanager

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -28,8 +29,12 @@ def write_loop_flight(
     plot: bool = False,
     rerun_path: str | Path | None = None,
     force: bool = False,
+    published: Callable[[str], str] = str,
 ) -> dict[str, str]:
-    """Write a closed-loop flight's outputs into ``out_dir``; returns ``{kind: path}``."""
+    """Write a closed-loop flight's outputs into ``out_dir``; returns ``{kind: path}``.
+
+    ``published`` maps a written path to where it will be read from (a staging folder's files
+    are published under another name); flight.json lists the published paths."""
     out = Path(out_dir)
     rr_path = None if rerun_path is None else Path(rerun_path)
     check_outputs(out, plot=plot, rerun_path=rr_path, force=force)
@@ -46,10 +51,10 @@ def write_loop_flight(
     if rr_path is not None:
         written["rerun"] = str(write_with_atomic(rr_path, lambda p: _rerun(lf, p), force=force))
     summary = lf.summary()
-    summary["outputs"] = dict(written)
+    summary["outputs"] = {k: published(v) for k, v in written.items()}
     text = json.dumps(summary, indent=2, allow_nan=False) + "\n"
     written["flight"] = str(write_text_atomic(out / FLIGHT_JSON, text, force=force))
-    return written
+    return {k: published(v) for k, v in written.items()}
 
 
 def _zone_hulls(lf: LoopFlight) -> list[np.ndarray]:
