@@ -28,16 +28,25 @@ from quadavoid.calib.camera import (
     write_camera_yaml,
 )
 from quadavoid.calib.chessboard import Board, find_corners
+from quadavoid.calib.images import (
+    IMAGE_SUFFIXES,
+    ImageError,
+    images_in,
+    is_image_file,
+    read_image,
+)
 from quadavoid.calib.synthetic import DEMO_CAMERA, SyntheticViews, render_view, synthetic_views
 
 __all__ = [
     "DEMO_CAMERA",
+    "IMAGE_SUFFIXES",
     "MIN_VIEWS",
     "Board",
     "CalibrationError",
     "CalibrationOptions",
     "CalibrationResult",
     "Camera",
+    "ImageError",
     "SyntheticViews",
     "View",
     "ViewReport",
@@ -46,8 +55,11 @@ __all__ = [
     "camera_from_middlebury_par",
     "expand_image_paths",
     "find_corners",
+    "images_in",
+    "is_image_file",
     "read_camera_yaml",
     "read_euroc_sensor",
+    "read_image",
     "read_middlebury_par",
     "read_views",
     "render_view",

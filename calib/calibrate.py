@@ -17,11 +17,12 @@ from typing import Any
 import cv2
 import numpy as np
 
+from quadavoid import checks
 from quadavoid.calib.camera import CalibrationError, Camera, write_camera_yaml
 from quadavoid.calib.chessboard import Board, find_corners
+from quadavoid.calib.images import IMAGE_SUFFIXES, ImageError, images_in, read_image
+from quadavoid.errors import OptionsError
 from quadavoid.fileio import write_with_atomic
-
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm", ".ppm", ".webp")
 
 MIN_VIEWS = 3  # Zhang's method needs at least three views of a plane for K with skew fixed
 
@@ -36,9 +37,12 @@ class CalibrationOptions:
     fix_k3: bool = False  # hold k3 at zero (few or near-frontal views make it unstable)
 
     def __post_init__(self) -> None:
-        e = self.max_view_error_px
-        if e is not None and not (np.isfinite(e) and e > 0):
-            raise CalibrationError(f"--max-view-error must be a positive number of pixels, got {e}")
+        if not isinstance(self.board, Board):
+            raise OptionsError("board", f"must be a Board, got {self.board!r}")
+        checks.boolean(self, "fix_aspect")
+        checks.boolean(self, "fix_k3")
+        if self.max_view_error_px is not None:
+            checks.positive(self, "max_view_error_px")
 
     @property
     def cv_flags(self) -> int:
@@ -120,7 +124,7 @@ def expand_image_paths(patterns: Iterable[str | os.PathLike[str]]) -> list[Path]
         text = os.fspath(item)
         p = Path(text)
         if p.is_dir():
-            found = sorted(q for q in p.iterdir() if q.suffix.lower() in IMAGE_SUFFIXES)
+            found = images_in(p)
             if not found:
                 raise CalibrationError(f"no images ({', '.join(IMAGE_SUFFIXES)}) in folder {p}")
             paths.extend(found)
@@ -141,13 +145,30 @@ def expand_image_paths(patterns: Iterable[str | os.PathLike[str]]) -> list[Path]
     return list(unique.values())
 
 
-def read_views(paths: Sequence[Path], on_view: Callable[[str], None] | None = None) -> list[View]:
-    """Read images as 8-bit grayscale, checking every one decodes and all share one size."""
+def read_views(
+    paths: Sequence[Path],
+    on_view: Callable[[str], None] | None = None,
+    *,
+    skip_bad: bool = False,
+    warnings: list[str] | None = None,
+) -> list[View]:
+    """Read images as 8-bit grayscale, checking every one decodes and all share one size.
+
+    A missing, undecodable or truncated image raises CalibrationError naming the file; with
+    ``skip_bad`` it is left out instead and one warning naming it is appended to ``warnings``.
+    """
     views: list[View] = []
     for path in paths:
-        gray = cv2.imread(os.fspath(path), cv2.IMREAD_GRAYSCALE)
-        if gray is None:
-            raise CalibrationError(f"cannot read {path}: not an image OpenCV can decode")
+        try:
+            gray = read_image(path)
+        except ImageError as exc:
+            if not skip_bad:
+                raise CalibrationError(f"cannot use {path}: {exc}") from exc
+            if warnings is not None:
+                warnings.append(f"skipped {path}: {exc}")
+            if on_view:
+                on_view(path.name)
+            continue
         if views and gray.shape != views[0].gray.shape:
             h0, w0 = views[0].gray.shape
             h, w = gray.shape
@@ -201,7 +222,7 @@ def calibrate_camera(
     if not corners:
         raise CalibrationError(
             f"no {board.cols}x{board.rows} chessboard found in any of the {len(views)} images "
-            "(check --board: it counts inner corners)"
+            "(check the board size: it counts inner corners)"
         )
 
     active = sorted(corners)
@@ -210,7 +231,7 @@ def calibrate_camera(
         if len(active) < MIN_VIEWS:
             raise CalibrationError(
                 f"only {len(active)} usable view(s) with the board found"
-                f"{' after dropping views over --max-view-error' if dropped else ''}; "
+                f"{' after dropping views over max_view_error_px' if dropped else ''}; "
                 f"calibration needs at least {MIN_VIEWS}"
             )
         fit = _calibrate(active, corners, board, (width, height), options.cv_flags)

@@ -9,7 +9,9 @@ what we write and we read what OpenCV writes.
 
 from __future__ import annotations
 
+import contextlib
 import os
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -38,8 +40,11 @@ class Camera:
     name: str = field(default="", compare=False)
 
     def __post_init__(self) -> None:
-        K = np.asarray(self.K, dtype=np.float64)
-        dist = np.asarray(self.dist, dtype=np.float64).reshape(-1)
+        try:
+            K = np.asarray(self.K, dtype=np.float64)
+            dist = np.asarray(self.dist, dtype=np.float64).reshape(-1)
+        except (TypeError, ValueError) as exc:
+            raise CalibrationError(f"camera matrix and distortion must be numbers: {exc}") from exc
         if K.shape != (3, 3):
             raise CalibrationError(f"camera matrix must be 3x3, got shape {K.shape}")
         if not (np.all(np.isfinite(K)) and np.all(np.isfinite(dist))):
@@ -56,8 +61,10 @@ class Camera:
             raise CalibrationError(
                 f"distortion must have one of {_DIST_LENGTHS} coefficients, got {dist.size}"
             )
-        if int(self.width) <= 0 or int(self.height) <= 0:
-            raise CalibrationError(f"image size must be positive, got {self.width}x{self.height}")
+        for name in ("width", "height"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | np.integer) or value <= 0:
+                raise CalibrationError(f"image {name} must be a positive integer, got {value!r}")
         K.setflags(write=False)
         dist.setflags(write=False)
         object.__setattr__(self, "K", K)
@@ -248,51 +255,89 @@ def read_camera_yaml(
     ``image_width``, ``image_height``) and the stereo-sample keys ``M1``/``D1`` (``M2``/``D2``
     are ignored). OpenCV's stereo sample writes no image size: pass ``image_size`` (w, h) for
     such files; a size in the file wins over it.
+
+    Raises:
+        CalibrationError: the file is missing, is not OpenCV YAML/XML, or a key holds the wrong
+            kind of value; the message names the file and the key.
     """
     p = Path(path)
-    if not p.is_file():
-        raise CalibrationError(f"camera file not found: {p}")
-    try:
-        fs = cv2.FileStorage(os.fspath(p), cv2.FILE_STORAGE_READ)
-    except cv2.error as exc:
-        raise CalibrationError(f"{p} is not an OpenCV YAML/XML file: {exc.err}") from exc
-    if not fs.isOpened():
-        raise CalibrationError(f"{p} is not an OpenCV YAML/XML file")
-    try:
-        K = _first_mat(fs, "camera_matrix", "M1", "K")
-        dist = _first_mat(fs, "distortion_coefficients", "D1", "dist_coeffs")
+    with _storage(p, "an OpenCV YAML/XML camera file") as fs:
+        K = _first_mat(fs, p, "camera_matrix", "M1", "K")
+        dist = _first_mat(fs, p, "distortion_coefficients", "D1", "dist_coeffs")
         if K is None:
             raise CalibrationError(f"{p} has no camera_matrix")
-        width = _int_node(fs, "image_width")
-        height = _int_node(fs, "image_height")
+        width = _int_node(fs, p, "image_width")
+        height = _int_node(fs, p, "image_height")
         if width is None or height is None:
             size = fs.getNode("image_size")
-            if not size.empty() and size.isSeq() and size.size() == 2:
-                width, height = int(size.at(0).real()), int(size.at(1).real())
+            if not size.empty():
+                w, h = _seq_node(size, 2, p, "image_size")
+                width, height = _as_int(w, p, "image_size"), _as_int(h, p, "image_size")
         if (width is None or height is None) and image_size is not None:
             width, height = image_size
         if width is None or height is None:
             raise CalibrationError(f"{p} has no image_width/image_height; pass the image size")
-        return Camera(
-            K, np.zeros(0) if dist is None else dist.reshape(-1), width, height, name=p.stem
-        )
+        try:
+            return Camera(
+                K, np.zeros(0) if dist is None else dist.reshape(-1), width, height, name=p.stem
+            )
+        except CalibrationError as exc:
+            raise CalibrationError(f"{p}: {exc}") from exc
+
+
+@contextlib.contextmanager
+def _storage(p: Path, what: str) -> Iterator[cv2.FileStorage]:
+    """``cv2.FileStorage`` opened for reading, or a CalibrationError naming the file.
+
+    OpenCV's parser raises ``cv2.error`` (or, from its constructor, a ``SystemError`` wrapping
+    one) on text that is not YAML/XML/JSON, and on nodes read as the wrong type.
+    """
+    if not p.is_file():
+        raise CalibrationError(f"{what} not found: {p}")
+    try:
+        fs = cv2.FileStorage(os.fspath(p), cv2.FILE_STORAGE_READ)
+    except (cv2.error, SystemError) as exc:
+        raise CalibrationError(f"{p} is not {what}: OpenCV cannot parse it") from exc
+    if not fs.isOpened():
+        raise CalibrationError(f"{p} is not {what}")
+    try:
+        yield fs
+    except cv2.error as exc:
+        raise CalibrationError(f"{p} is not {what}: {exc.err}") from exc
     finally:
         fs.release()
 
 
-def _first_mat(fs: cv2.FileStorage, *keys: str) -> np.ndarray | None:
+def _first_mat(fs: cv2.FileStorage, p: Path, *keys: str) -> np.ndarray | None:
     for key in keys:
         node = fs.getNode(key)
-        if not node.empty():
+        if node.empty():
+            continue
+        if not node.isMap():  # an !!opencv-matrix is a map of rows, cols, dt, data
+            raise CalibrationError(f"{p}: {key} is not an OpenCV matrix")
+        try:
             mat = node.mat()
-            if mat is not None:
-                return np.asarray(mat, dtype=np.float64)
+        except cv2.error as exc:
+            raise CalibrationError(f"{p}: {key} is not a valid OpenCV matrix: {exc.err}") from exc
+        if mat is None:
+            raise CalibrationError(f"{p}: {key} is not an OpenCV matrix")
+        return np.asarray(mat, dtype=np.float64)
     return None
 
 
-def _int_node(fs: cv2.FileStorage, key: str) -> int | None:
+def _as_int(value: float, p: Path, key: str) -> int:
+    if not (np.isfinite(value) and value == int(value)):
+        raise CalibrationError(f"{p}: {key} must be an integer, got {value}")
+    return int(value)
+
+
+def _int_node(fs: cv2.FileStorage, p: Path, key: str) -> int | None:
     node = fs.getNode(key)
-    return None if node.empty() else int(node.real())
+    if node.empty():
+        return None
+    if not (node.isInt() or node.isReal()):
+        raise CalibrationError(f"{p}: {key} must be a number, got {node.string()!r}")
+    return _as_int(node.real(), p, key)
 
 
 # ------------------------------------------------------------------------------------------
@@ -321,6 +366,8 @@ def camera_from_kitti_calib(
     if rows[camera].size != 12:
         raise CalibrationError(f"{p}: {camera} has {rows[camera].size} numbers, expected 12")
     P = rows[camera].reshape(3, 4)
+    if not np.all(np.isfinite(P)) or P[2, 2] == 0:
+        raise CalibrationError(f"{p}: {camera} is not a finite projection matrix with P[2,2] != 0")
     return Camera(P[:, :3] / P[2, 2], np.zeros(0), *image_size, name=f"kitti-{camera}")
 
 
@@ -347,7 +394,12 @@ def read_middlebury_par(
             raise CalibrationError(
                 f"{p}: expected 22 fields per view, got {len(parts)}: {parts[0]}"
             )
-        nums = np.array(parts[1:], dtype=np.float64)
+        try:
+            nums = np.array(parts[1:], dtype=np.float64)
+        except ValueError as exc:
+            raise CalibrationError(f"{p}: view {parts[0]}: not numbers: {exc}") from exc
+        if not np.all(np.isfinite(nums)):
+            raise CalibrationError(f"{p}: view {parts[0]} has non-finite values")
         views[parts[0]] = (nums[:9].reshape(3, 3), nums[9:18].reshape(3, 3), nums[18:21])
     return views
 
@@ -371,12 +423,7 @@ def read_euroc_sensor(path: str | os.PathLike[str]) -> tuple[Camera, np.ndarray]
     EuRoC's ``radial-tangential`` model is OpenCV's (k1, k2, p1, p2).
     """
     p = Path(path)
-    if not p.is_file():
-        raise CalibrationError(f"sensor file not found: {p}")
-    fs = cv2.FileStorage(os.fspath(p), cv2.FILE_STORAGE_READ)
-    try:
-        if not fs.isOpened():
-            raise CalibrationError(f"{p} is not a EuRoC sensor.yaml")
+    with _storage(p, "a EuRoC sensor.yaml") as fs:
         model = fs.getNode("camera_model").string()
         dmodel = fs.getNode("distortion_model").string()
         if model != "pinhole" or dmodel not in ("radial-tangential", "radtan"):
@@ -386,14 +433,15 @@ def read_euroc_sensor(path: str | os.PathLike[str]) -> tuple[Camera, np.ndarray]
             )
         fu, fv, cu, cv = _seq(fs, "intrinsics", 4, p)
         dist = _seq(fs, "distortion_coefficients", 4, p)
-        w, h = (int(v) for v in _seq(fs, "resolution", 2, p))
+        w, h = (_as_int(v, p, "resolution") for v in _seq(fs, "resolution", 2, p))
         tbs = fs.getNode("T_BS")
         data = _seq_node(tbs.getNode("data"), 16, p, "T_BS.data")
         T_BS = np.asarray(data).reshape(4, 4)
-    finally:
-        fs.release()
     K = np.array([[fu, 0.0, cu], [0.0, fv, cv], [0.0, 0.0, 1.0]])
-    return Camera(K, np.asarray(dist), w, h, name=p.parent.name), T_BS
+    try:
+        return Camera(K, np.asarray(dist), w, h, name=p.parent.name), T_BS
+    except CalibrationError as exc:
+        raise CalibrationError(f"{p}: {exc}") from exc
 
 
 def _seq(fs: cv2.FileStorage, key: str, n: int, p: Path) -> list[float]:
@@ -403,7 +451,13 @@ def _seq(fs: cv2.FileStorage, key: str, n: int, p: Path) -> list[float]:
 def _seq_node(node: cv2.FileNode, n: int, p: Path, key: str) -> list[float]:
     if node.empty() or not node.isSeq() or node.size() != n:
         raise CalibrationError(f"{p}: {key} must be a list of {n} numbers")
-    return [node.at(i).real() for i in range(n)]
+    items = [node.at(i) for i in range(n)]
+    if not all(it.isInt() or it.isReal() for it in items):
+        raise CalibrationError(f"{p}: {key} must be a list of {n} numbers")
+    values = [it.real() for it in items]
+    if not np.all(np.isfinite(values)):
+        raise CalibrationError(f"{p}: {key} must be finite")
+    return values
 
 
 def _read_lines(p: Path) -> list[str]:

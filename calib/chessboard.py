@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
-from quadavoid.calib.camera import CalibrationError
+from quadavoid.errors import OptionsError
 
 
 @dataclass(frozen=True)
@@ -24,25 +23,27 @@ class Board:
     square: float  # side of one square, metres (sets the unit of the extrinsics only)
 
     def __post_init__(self) -> None:
+        for name in ("cols", "rows"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | np.integer):
+                raise OptionsError(
+                    name, f"must be an integer count of inner corners, got {value!r}"
+                )
         if self.cols < 2 or self.rows < 2:
-            raise CalibrationError(
-                f"a board needs at least 2x2 inner corners, got {self.cols}x{self.rows}"
+            raise OptionsError(
+                "cols" if self.cols < 2 else "rows",
+                f"must be >= 2 (a board needs at least 2x2 inner corners), got "
+                f"{self.cols}x{self.rows}",
             )
         if self.cols == self.rows:
             # A square grid has a 90° ambiguity: corner order can rotate between views.
-            raise CalibrationError(
-                f"a {self.cols}x{self.rows} board is symmetric; use one with cols != rows"
+            raise OptionsError(
+                "rows", f"must differ from cols: a {self.cols}x{self.rows} board is symmetric"
             )
+        if isinstance(self.square, bool) or not isinstance(self.square, int | float):
+            raise OptionsError("square", f"must be a number of metres, got {self.square!r}")
         if not (np.isfinite(self.square) and self.square > 0):
-            raise CalibrationError(f"square size must be positive, got {self.square}")
-
-    @classmethod
-    def parse(cls, text: str, square: float) -> Board:
-        """Parse ``"9x6"`` (inner corners, COLSxROWS)."""
-        m = re.fullmatch(r"\s*(\d+)\s*[xX×]\s*(\d+)\s*", text)
-        if not m:
-            raise CalibrationError(f"board must look like 9x6 (inner corners), got {text!r}")
-        return cls(int(m.group(1)), int(m.group(2)), float(square))
+            raise OptionsError("square", f"must be a positive number of metres, got {self.square}")
 
     @property
     def pattern_size(self) -> tuple[int, int]:

@@ -19,6 +19,7 @@ from quadavoid.calib import (
     render_view,
     synthetic_views,
 )
+from quadavoid.errors import OptionsError
 
 BOARD = Board(9, 6, 0.025)
 
@@ -90,10 +91,54 @@ def test_mixed_sizes_rejected():
         calibrate_camera(views, CalibrationOptions(BOARD))
 
 
-@pytest.mark.parametrize("text", ["9", "9x", "axb", "9x9", "1x6"])
-def test_bad_board_specs(text):
-    with pytest.raises(CalibrationError):
-        Board.parse(text, 0.025)
+@pytest.mark.parametrize(
+    "args, field, fragment",
+    [
+        ((9, 9, 0.025), "rows", "symmetric"),
+        ((1, 6, 0.025), "cols", ">= 2"),
+        ((9, 1, 0.025), "rows", ">= 2"),
+        ((9.0, 6, 0.025), "cols", "integer"),
+        ((9, 6, 0.0), "square", "positive"),
+        ((9, 6, float("nan")), "square", "positive"),
+        ((9, 6, "big"), "square", "number"),
+    ],
+)
+def test_bad_boards_name_the_field(args, field, fragment):
+    with pytest.raises(OptionsError, match=fragment) as info:
+        Board(*args)
+    assert info.value.field == field
+
+
+def test_calibration_options_are_validated():
+    for bad in (0.0, -1.0, float("nan"), float("inf")):
+        with pytest.raises(OptionsError, match="max_view_error_px") as info:
+            CalibrationOptions(BOARD, max_view_error_px=bad)
+        assert info.value.field == "max_view_error_px"
+
+
+def _jpeg(path, gray):
+    cv2.imwrite(str(path), gray)
+    return path
+
+
+def test_truncated_jpeg_is_named_or_skipped_with_a_warning(demo_set, tmp_path):
+    paths = [_jpeg(tmp_path / f"v{i}.jpg", v.gray) for i, v in enumerate(demo_set.views[:4])]
+    data = paths[2].read_bytes()
+    paths[2].write_bytes(data[: len(data) // 2])  # OpenCV still decodes it, half grey
+    assert cv2.imread(str(paths[2]), cv2.IMREAD_GRAYSCALE) is not None
+    with pytest.raises(CalibrationError, match=r"v2\.jpg is truncated"):
+        read_views(paths)
+    warnings = []
+    views = read_views(paths, skip_bad=True, warnings=warnings)
+    assert [v.name for v in views] == ["v0.jpg", "v1.jpg", "v3.jpg"]
+    assert len(warnings) == 1 and "v2.jpg" in warnings[0] and "truncated" in warnings[0]
+    corrupt = tmp_path / "corrupt.png"
+    cv2.imwrite(str(corrupt), demo_set.views[0].gray)
+    raw = bytearray(corrupt.read_bytes())
+    raw[len(raw) // 2] ^= 0xFF  # a wrong CRC: libpng refuses the image
+    corrupt.write_bytes(bytes(raw))
+    with pytest.raises(CalibrationError, match=r"corrupt\.png does not decode"):
+        read_views([paths[0], corrupt])
 
 
 # -- real cameras --------------------------------------------------------------------------

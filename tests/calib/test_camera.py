@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import cv2
 import numpy as np
 import pytest
@@ -72,14 +74,33 @@ def test_normalized_from_pixels_inverts_projection():
     assert np.abs(back - pix).max() < 1e-6
 
 
-def test_undistort_pixels_matches_opencv_with_same_criteria():
-    pix = np.array([[10.0, 12.0], [320.0, 240.0], [630.0, 470.0]])
-    crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 50, 1e-12)
-    ref = cv2.undistortPoints(
-        pix.reshape(-1, 1, 2), DEMO_CAMERA.K, DEMO_CAMERA.dist, None, DEMO_CAMERA.K, None, crit
-    ).reshape(-1, 2)
-    np.testing.assert_allclose(DEMO_CAMERA.undistort_pixels(pix), ref, atol=1e-9)
-    # The principal point stays put.
+def _brown_conrady(xy, dist):
+    """OpenCV's distortion model written from its documentation (Brown–Conrady: radial
+    k1 k2 k3, tangential p1 p2) on normalized coordinates (N, 2)."""
+    k1, k2, p1, p2, k3 = dist
+    x, y = xy[:, 0], xy[:, 1]
+    r2 = x * x + y * y
+    radial = 1 + k1 * r2 + k2 * r2**2 + k3 * r2**3
+    xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
+    yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
+    return np.column_stack([xd, yd])
+
+
+def test_undistort_inverts_the_brown_conrady_formula():
+    # Ideal normalized points over the demo lens's field of view, distorted by the formula
+    # written above and projected with K: undistortion must return the ideal points.
+    rng = np.random.default_rng(4)
+    ideal = rng.uniform([-0.5, -0.38], [0.5, 0.38], size=(500, 2))
+    K, dist = DEMO_CAMERA.K, DEMO_CAMERA.dist
+    distorted = _brown_conrady(ideal, dist) @ K[:2, :2].T + K[:2, 2]
+    np.testing.assert_allclose(DEMO_CAMERA.normalized_from_pixels(distorted), ideal, atol=1e-9)
+    np.testing.assert_allclose(
+        DEMO_CAMERA.undistort_pixels(distorted), ideal @ K[:2, :2].T + K[:2, 2], atol=1e-6
+    )
+    # and projection applies the same formula
+    X = np.column_stack([ideal, np.ones(len(ideal))]) * rng.uniform(1, 20, (len(ideal), 1))
+    np.testing.assert_allclose(DEMO_CAMERA.project(X), distorted, atol=1e-9)
+    # the principal point stays put
     np.testing.assert_allclose(
         DEMO_CAMERA.undistort_pixels(np.array([[DEMO_CAMERA.cx, DEMO_CAMERA.cy]])),
         [[DEMO_CAMERA.cx, DEMO_CAMERA.cy]],
@@ -168,3 +189,48 @@ def test_reads_euroc_sensor(dataset):
     np.testing.assert_allclose(R @ R.T, np.eye(3), atol=1e-6)
     assert np.linalg.det(R) == pytest.approx(1.0, abs=1e-6)
     np.testing.assert_allclose(T_BS[:3, 3], [-0.0216401454975, -0.064676986768, 0.00981073058949])
+
+
+# -- camera files that are not what they claim ---------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "text, fragment",
+    [
+        ("hello world\n", "is not an OpenCV YAML/XML camera file"),
+        ("\x00\x01garbage\xff", "is not an OpenCV YAML/XML camera file"),
+        ("camera_matrix: [1, 2, 3]\n", "camera_matrix is not an OpenCV matrix"),
+        ("%YAML:1.0\ncamera_matrix: fourhundred\n", "camera_matrix is not an OpenCV matrix"),
+        (
+            "%YAML:1.0\ncamera_matrix: !!opencv-matrix\n  rows: 3\n  cols: 3\n  dt: d\n"
+            "  data: [1, 0]\n",
+            "camera_matrix is not a valid OpenCV matrix",
+        ),
+        (
+            "%YAML:1.0\ncamera_matrix: !!opencv-matrix\n  rows: 3\n  cols: 3\n  dt: d\n"
+            "  data: [400, 0, 320, 0, 400, 240, 0, 0, 1]\nimage_width: abc\nimage_height: 480\n",
+            "image_width must be a number, got 'abc'",
+        ),
+        (
+            "%YAML:1.0\ncamera_matrix: !!opencv-matrix\n  rows: 3\n  cols: 3\n  dt: d\n"
+            "  data: [400, 0, 320, 0, 400, 240, 0, 0, 1]\nimage_width: 640.5\n"
+            "image_height: 480\n",
+            "image_width must be an integer",
+        ),
+    ],
+)
+def test_camera_file_that_is_not_opencv_yaml_names_file_and_key(tmp_path, text, fragment):
+    path = tmp_path / "camera.yaml"
+    path.write_text(text, encoding="latin-1")
+    with pytest.raises(CalibrationError, match=re.escape(fragment)) as info:
+        read_camera_yaml(path)
+    assert str(path) in str(info.value)
+    with pytest.raises(CalibrationError, match=re.escape(str(path))):
+        read_euroc_sensor(path)
+
+
+def test_camera_of_non_numbers_is_a_calibration_error():
+    with pytest.raises(CalibrationError, match="must be numbers"):
+        Camera(np.array([["fourhundred", 0, 320], [0, 400, 240], [0, 0, 1]]), [], 640, 480)
+    with pytest.raises(CalibrationError, match="image width must be a positive integer"):
+        Camera(DEMO_CAMERA.K, [], 640.5, 480)

@@ -1,0 +1,31 @@
+"""Progress reporting of long actions: ``progress(stage, done, total)``, drawn by the caller.
+
+An action takes ``progress: ProgressFn | None`` and reports each finished unit of work; the
+library never draws anything itself (the CLI turns the calls into a progress bar).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+ProgressFn = Callable[[str, int, int], None]
+
+
+class Stage:
+    """Counts the units of one stage of work and reports each to ``progress``.
+
+    ``Stage(progress, "reading images", 12)`` is a callable taking (and ignoring) one argument,
+    so that it can be passed where the library expects an ``on_view``/``on_pair`` callback.
+    """
+
+    def __init__(self, progress: ProgressFn | None, text: str, total: int) -> None:
+        self.progress = progress
+        self.text = text
+        self.total = int(total)
+        self.done = 0
+
+    def __call__(self, _item: Any = None) -> None:
+        self.done += 1
+        if self.progress is not None:
+            self.progress(self.text, self.done, self.total)
