@@ -16,6 +16,7 @@ failure never leaves a half-written scene; an existing folder is replaced only w
 from __future__ import annotations
 
 import contextlib
+import errno
 import hashlib
 import json
 import os
@@ -29,8 +30,9 @@ import numpy as np
 
 from quadavoid.calib.camera import write_camera_yaml
 from quadavoid.datasets.readers import SCENE_FORMAT_VERSION, load_scene
-from quadavoid.datasets.scene import DatasetError, Scene, read_gray
+from quadavoid.datasets.scene import DatasetError, Scene, read_frame
 from quadavoid.errors import OutputExistsError
+from quadavoid.progress import ProgressFn, Stage
 
 
 def sha256_of(path: Path) -> str:
@@ -43,10 +45,17 @@ def sha256_of(path: Path) -> str:
 
 @contextlib.contextmanager
 def atomic_dir(target: str | os.PathLike[str], *, force: bool) -> Iterator[Path]:
-    """Yield an empty temporary folder beside ``target``; on success it becomes ``target``."""
+    """Yield an empty temporary folder beside ``target``; on success it becomes ``target``.
+
+    The existence check runs before the work and again at publication. Without ``force``,
+    publication never replaces what appeared at ``target`` meanwhile (a concurrent writer's
+    result): ``rename`` onto a non-empty folder or a file fails, and exactly one writer wins.
+    With ``force`` an existing ``target`` (folder or file) is moved aside under a unique name,
+    replaced, and removed. On any exception, SIGINT included, the temporary folder is removed.
+    """
     target = Path(target)
     if target.exists() and not force:
-        raise OutputExistsError(f"{target} already exists; pass --force to replace it")
+        raise OutputExistsError(f"{target} already exists; set force to replace it")
     target.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent))
     try:
@@ -54,17 +63,38 @@ def atomic_dir(target: str | os.PathLike[str], *, force: bool) -> Iterator[Path]
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes it private (0700)
-        if target.exists():
-            old = target.with_name(f".{target.name}.old")
-            shutil.rmtree(old, ignore_errors=True)
-            target.rename(old)
-            tmp.rename(target)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            tmp.rename(target)
+        _publish(tmp, target, force=force)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+
+
+def _publish(tmp: Path, target: Path, *, force: bool) -> None:
+    old = None
+    if force and (target.exists() or target.is_symlink()):
+        old = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".old", dir=target.parent))
+        old = old / "previous"
+        target.rename(old)  # into a private folder of ours: nothing else can take that name
+    try:
+        if target.exists() or target.is_symlink():  # appeared while we worked
+            raise FileExistsError(errno.EEXIST, "exists", str(target))
+        os.rename(tmp, target)  # fails onto a file or a non-empty folder: never replaces work
+    except OSError as exc:
+        if old is not None:
+            with contextlib.suppress(OSError):
+                old.rename(target)
+            shutil.rmtree(old.parent, ignore_errors=True)
+        if exc.errno in (errno.EEXIST, errno.ENOTEMPTY, errno.ENOTDIR, errno.EISDIR):
+            raise OutputExistsError(
+                f"{target} already exists (another run wrote it meanwhile); nothing was replaced"
+            ) from exc
+        raise
+    if old is not None:
+        if old.is_dir() and not old.is_symlink():
+            shutil.rmtree(old.parent, ignore_errors=True)
+        else:
+            old.unlink()
+            old.parent.rmdir()
 
 
 def frame_record(
@@ -112,7 +142,7 @@ def import_scene(
         (tmp / "images").mkdir()
         frames = []
         for i, f in enumerate(scene.frames):
-            img = read_gray(f.path)
+            img = read_frame(f.path)
             cam = scene.camera_of(i)
             if (img.shape[1], img.shape[0]) != cam.image_size:
                 raise DatasetError(
@@ -155,7 +185,10 @@ def import_scene(
 
 
 def verify_scene(
-    path: str | os.PathLike[str], format: str | None = None, camera: Any = None
+    path: str | os.PathLike[str],
+    format: str | None = None,
+    camera: Any = None,
+    progress: ProgressFn | None = None,
 ) -> dict[str, Any]:
     """Check a scene: every frame decodes at the camera's size, poses finite, checksums match.
 
@@ -171,9 +204,11 @@ def verify_scene(
             Path(f["image"]).name: f.get("sha256") for f in meta["frames"] if f.get("sha256")
         }
     checked = 0
+    step = Stage(progress, "verifying frames", len(scene))
     for i, f in enumerate(scene.frames):
+        step()
         try:
-            img = read_gray(f.path)
+            img = read_frame(f.path)
         except DatasetError as exc:
             problems.append(str(exc))
             continue

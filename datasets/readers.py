@@ -25,12 +25,13 @@ from quadavoid.calib import (
     CalibrationError,
     Camera,
     camera_from_kitti_calib,
+    images_in,
+    is_image_file,
     read_camera_yaml,
     read_euroc_sensor,
     read_middlebury_par,
 )
 from quadavoid.datasets.scene import (
-    IMAGE_SUFFIXES,
     DatasetError,
     Frame,
     ImuSamples,
@@ -46,7 +47,7 @@ SCENE_FORMAT_VERSION = 1
 def _images_in(folder: Path) -> list[Path]:
     if not folder.is_dir():
         raise DatasetError(f"folder not found: {folder}")
-    return sorted(p for p in folder.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
+    return images_in(folder)
 
 
 def _numbers(path: Path, per_line: int) -> np.ndarray:
@@ -224,6 +225,16 @@ def _read_csv(path: Path, columns: int) -> list[list[str]]:
     return rows
 
 
+def _nanoseconds(text: str, path: Path, row: int) -> int:
+    """An integer timestamp in nanoseconds (EuRoC's ``#timestamp [ns]`` column)."""
+    try:
+        return int(text)
+    except ValueError:
+        raise DatasetError(
+            f"{path}: frame {row}: timestamp must be an integer of nanoseconds, got {text!r}"
+        ) from None
+
+
 def read_euroc(root: Path, camera: Camera | None = None) -> Scene:
     """EuRoC MAV (ASL layout): ``mav0/cam0`` frames, camera, ``T_BS`` and ``mav0/imu0`` samples.
 
@@ -240,13 +251,20 @@ def read_euroc(root: Path, camera: Camera | None = None) -> Scene:
     rows = _read_csv(cam_dir / "data.csv", 2)
     if not rows:
         raise DatasetError(f"{cam_dir / 'data.csv'} lists no frames")
-    frames = tuple(Frame(name, cam_dir / "data" / name, int(ts) * 1e-9) for ts, name in rows)
+    frames = tuple(
+        Frame(name, cam_dir / "data" / name, _nanoseconds(ts, cam_dir / "data.csv", k) * 1e-9)
+        for k, (ts, name) in enumerate(rows, 1)
+    )
     _same_size(camera, [frames[0].path])
     imu = None
     if (mav / "imu0" / "data.csv").is_file():
-        data = np.array(_read_csv(mav / "imu0" / "data.csv", 7), dtype=np.float64)
+        imu_csv = mav / "imu0" / "data.csv"
+        try:
+            data = np.array(_read_csv(imu_csv, 7), dtype=np.float64).reshape(-1, 7)
+        except ValueError as exc:
+            raise DatasetError(f"{imu_csv}: IMU samples are not numbers: {exc}") from exc
         if not np.all(np.isfinite(data)):
-            raise DatasetError(f"{mav / 'imu0' / 'data.csv'}: non-finite IMU values")
+            raise DatasetError(f"{imu_csv}: non-finite IMU values")
         imu = ImuSamples(data[:, 0] * 1e-9, data[:, 1:4], data[:, 4:7])
     return Scene(
         root,
@@ -268,7 +286,10 @@ def read_folder(root: Path, camera: Camera | None = None) -> Scene:
         if (root / "camera.yaml").is_file():
             camera = _read_camera(root / "camera.yaml")
         else:
-            raise DatasetError(f"{root} is a plain image folder: pass --camera camera.yaml")
+            raise DatasetError(
+                f"{root} is a plain image folder without camera.yaml: give a camera (the "
+                "camera option, a camera YAML file)"
+            )
     _same_size(camera, images)
     return Scene(root, "folder", camera, tuple(Frame(p.name, p) for p in images))
 
@@ -287,6 +308,8 @@ def read_quadavoid(root: Path, camera: Camera | None = None) -> Scene:
         meta = json.loads(meta_path.read_text())
     except (OSError, json.JSONDecodeError) as exc:
         raise DatasetError(f"cannot read {meta_path}: {exc}") from exc
+    if not isinstance(meta, dict):
+        raise DatasetError(f"{meta_path}: expected a JSON object, got {type(meta).__name__}")
     version = meta.get("format_version")
     if version != SCENE_FORMAT_VERSION:
         raise DatasetError(
@@ -294,6 +317,8 @@ def read_quadavoid(root: Path, camera: Camera | None = None) -> Scene:
         )
     camera = camera or _read_camera(root / meta.get("camera", "camera.yaml"))
     frames = []
+    if not isinstance(meta.get("frames", []), list):
+        raise DatasetError(f"{meta_path}: frames must be a list")
     for i, f in enumerate(meta.get("frames", [])):
         try:
             pose = (
@@ -304,6 +329,11 @@ def read_quadavoid(root: Path, camera: Camera | None = None) -> Scene:
             if pose is not None and (pose.shape != (4, 4) or not np.all(np.isfinite(pose))):
                 raise DatasetError(f"{meta_path}: frame {i} has a bad pose")
             cam = None if f.get("camera") is None else Camera.from_dict(f["camera"])
+            ts = f.get("timestamp")
+            if ts is not None and not (
+                isinstance(ts, int | float) and not isinstance(ts, bool) and np.isfinite(ts)
+            ):
+                raise DatasetError(f"{meta_path}: frame {i}: timestamp must be seconds, got {ts!r}")
             frames.append(
                 Frame(
                     Path(f["image"]).name,
@@ -314,14 +344,30 @@ def read_quadavoid(root: Path, camera: Camera | None = None) -> Scene:
                     None if f.get("depth") is None else root / f["depth"],
                 )
             )
-        except (KeyError, TypeError, ValueError, CalibrationError) as exc:
+        except (AttributeError, KeyError, TypeError, ValueError, CalibrationError) as exc:
             raise DatasetError(f"{meta_path}: frame {i} is malformed: {exc}") from exc
     if not frames:
         raise DatasetError(f"{meta_path} lists no frames")
     points = None
-    if meta.get("points"):
-        points = np.load(root / meta["points"])
+    try:
+        if meta.get("points"):
+            points = np.load(root / meta["points"])
+            if points.ndim != 2 or points.shape[1] != 3 or not np.all(np.isfinite(points)):
+                raise DatasetError(f"{root / meta['points']}: points must be (M, 3) finite")
+        imu = None
+        if meta.get("imu"):
+            with np.load(root / meta["imu"]) as d:
+                imu = ImuSamples(d["t"], d["gyro"], d["accel"], d["T_body_from_imu"])
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise DatasetError(f"{meta_path}: cannot read its points or IMU file: {exc}") from exc
     T_bc = meta.get("T_body_from_cam")
+    if T_bc is not None:
+        try:
+            T_bc = np.asarray(T_bc, dtype=np.float64)
+        except (TypeError, ValueError):
+            T_bc = np.zeros(0)
+        if T_bc.shape != (4, 4) or not np.all(np.isfinite(T_bc)):
+            raise DatasetError(f"{meta_path}: T_body_from_cam must be a finite 4x4 matrix")
     try:
         obstacles = tuple(
             Obstacle(
@@ -331,10 +377,6 @@ def read_quadavoid(root: Path, camera: Camera | None = None) -> Scene:
         )
     except (KeyError, TypeError, ValueError) as exc:
         raise DatasetError(f"{meta_path}: malformed obstacle: {exc}") from exc
-    imu = None
-    if meta.get("imu"):
-        with np.load(root / meta["imu"]) as d:
-            imu = ImuSamples(d["t"], d["gyro"], d["accel"], d["T_body_from_imu"])
     return Scene(
         root,
         "quadavoid",
@@ -342,7 +384,7 @@ def read_quadavoid(root: Path, camera: Camera | None = None) -> Scene:
         tuple(frames),
         imu=imu,
         points_in_world=points,
-        T_body_from_cam=None if T_bc is None else np.asarray(T_bc, float),
+        T_body_from_cam=T_bc,
         metric=bool(meta.get("metric", True)),
         obstacles=obstacles,
         provenance=meta.get("provenance", {}),
@@ -371,7 +413,7 @@ def detect_format(root: Path) -> str:
         return "vgg"
     if (root / "mav0" / "cam0").is_dir() or ((root / "cam0" / "data.csv").is_file()):
         return "euroc"
-    if any(p.suffix.lower() in IMAGE_SUFFIXES for p in root.iterdir()):
+    if any(is_image_file(p) for p in root.iterdir()):
         return "folder"
     raise DatasetError(f"{root}: no known dataset layout ({', '.join(READERS)}) and no images")
 

@@ -7,23 +7,23 @@ a checksum mismatch or a broken archive leaves nothing behind.
 
 Checksums are recorded only where they were measured. Where an archive's checksum is not yet
 recorded (``sha256 = None``), ``fetch`` refuses unless the caller accepts an unverified download
-(``allow_unverified=True``, the CLI's ``--allow-unverified``); it then reports the SHA-256 it
-computed, so it can be recorded.
+(``allow_unverified=True``); it then reports the SHA-256 it computed, so it can be recorded.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import tarfile
 import tempfile
 import zipfile
-from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 from quadavoid.datasets.layout import atomic_dir, sha256_of
 from quadavoid.datasets.scene import DatasetError
+from quadavoid.progress import ProgressFn
 
 
 @dataclass(frozen=True)
@@ -143,11 +143,41 @@ def get_entry(name: str) -> DatasetEntry:
     return REGISTRY[name]
 
 
+MIRROR_SCHEMES = ("http", "https", "ftp", "sftp")  # the protocols pooch downloads from
+
+
 def with_mirror(entry: DatasetEntry, base_url: str) -> DatasetEntry:
     """The same entry served from another base URL (same file names, same checksums)."""
+    scheme, sep, rest = base_url.partition("://")
+    if not sep or scheme.lower() not in MIRROR_SCHEMES or not rest.strip("/"):
+        raise DatasetError(
+            f"mirror must be a URL starting with one of "
+            f"{', '.join(s + '://' for s in MIRROR_SCHEMES)}, got {base_url!r}"
+        )
     base = base_url.rstrip("/")
     archives = tuple(replace(a, url=f"{base}/{a.url.rsplit('/', 1)[-1]}") for a in entry.archives)
     return replace(entry, archives=archives)
+
+
+class _DownloadProgress:
+    """The tqdm-like object pooch's downloaders drive (``total``, ``update``, ``reset``,
+    ``close``), turned into ``progress(stage, bytes_done, bytes_total)`` calls: no tqdm needed."""
+
+    def __init__(self, progress: ProgressFn, stage: str) -> None:
+        self.progress = progress
+        self.stage = stage
+        self.total = 0
+        self.n = 0
+
+    def update(self, n: int) -> None:
+        self.n += int(n)
+        self.progress(self.stage, self.n, int(self.total or 0))
+
+    def reset(self) -> None:
+        self.n = 0
+
+    def close(self) -> None:
+        pass
 
 
 def _unpack(archive: Path, into: Path) -> None:
@@ -175,14 +205,15 @@ def fetch(
     *,
     allow_unverified: bool = False,
     force: bool = False,
-    progressbar: bool = False,
-    on_archive: Callable[[str], None] | None = None,
+    progress: ProgressFn | None = None,
 ) -> dict[str, Any]:
     """Download, verify and unpack ``entry`` into ``data_dir/entry.name``.
 
-    Returns ``{name, path, archives: [{url, sha256, verified}]}``.
+    ``progress`` receives ("downloading NAME", bytes done, bytes total) per archive.
+    Returns ``{name, path, format, archives: [{url, sha256, verified}]}``.
     Raises DatasetError for no direct download, an unrecorded checksum without
-    ``allow_unverified``, a download failure or checksum mismatch, or a broken archive.
+    ``allow_unverified``, a download failure or checksum mismatch, or a broken archive; a
+    failure leaves nothing behind (not even ``data_dir`` if it did not exist).
     """
     import pooch  # imported here: only fetching needs it
     import requests  # pooch's HTTP client
@@ -192,41 +223,50 @@ def fetch(
     missing = [a.url for a in entry.archives if not a.sha256]
     if missing and not allow_unverified:
         raise DatasetError(
-            f"no checksum is recorded for {', '.join(missing)}; pass --allow-unverified to "
+            f"no checksum is recorded for {', '.join(missing)}; set allow_unverified to "
             "download without verification (the computed SHA-256 is reported)"
         )
-    target = Path(data_dir) / entry.name
+    pooch.get_logger().setLevel("WARNING")  # no "Downloading ..." lines on the user's stderr
+    root = Path(data_dir)
+    if root.exists() and not root.is_dir():
+        raise DatasetError(f"data_dir {root} exists and is not a folder")
+    target = root / entry.name
+    created_root = not root.exists()
     report = []
-    with (
-        tempfile.TemporaryDirectory(prefix=".fetch-", dir=_mkdir(Path(data_dir))) as dl,
-        atomic_dir(target, force=force) as tmp,
-    ):
-        for archive in entry.archives:
-            fname = archive.url.rsplit("/", 1)[-1]
-            known = None if archive.sha256 is None else f"sha256:{archive.sha256}"
-            try:
-                path = Path(
-                    pooch.retrieve(
-                        archive.url, known, fname=fname, path=dl, progressbar=progressbar
-                    )
+    try:
+        with (
+            atomic_dir(target, force=force) as tmp,
+            tempfile.TemporaryDirectory(prefix=f".{entry.name}.download-", dir=tmp.parent) as dl,
+        ):
+            for archive in entry.archives:
+                fname = archive.url.rsplit("/", 1)[-1]
+                known = None if archive.sha256 is None else f"sha256:{archive.sha256}"
+                bar = (
+                    None
+                    if progress is None
+                    else _DownloadProgress(progress, f"downloading {fname}")
                 )
-            except ValueError as exc:  # pooch's hash mismatch
-                raise DatasetError(f"checksum mismatch for {archive.url}: {exc}") from exc
-            except (OSError, requests.RequestException) as exc:
-                raise DatasetError(f"download of {archive.url} failed: {exc}") from exc
-            digest = sha256_of(path)
-            _unpack(path, tmp)
-            report.append(
-                {"url": archive.url, "sha256": digest, "verified": archive.sha256 is not None}
-            )
-            if on_archive:
-                on_archive(fname)
-        if entry.subdir and not (tmp / entry.subdir).is_dir():
-            raise DatasetError(f"{entry.name}: the archives do not contain {entry.subdir}/")
+                try:
+                    path = Path(
+                        pooch.retrieve(archive.url, known, fname=fname, path=dl, progressbar=bar)
+                    )
+                except ValueError as exc:
+                    if "hash" in str(exc).lower():  # pooch's "... does not match the known hash"
+                        raise DatasetError(f"checksum mismatch for {archive.url}: {exc}") from exc
+                    raise DatasetError(f"download of {archive.url} failed: {exc}") from exc
+                except (OSError, requests.RequestException) as exc:
+                    raise DatasetError(f"download of {archive.url} failed: {exc}") from exc
+                digest = sha256_of(path)
+                _unpack(path, tmp)
+                report.append(
+                    {"url": archive.url, "sha256": digest, "verified": archive.sha256 is not None}
+                )
+            if entry.subdir and not (tmp / entry.subdir).is_dir():
+                raise DatasetError(f"{entry.name}: the archives do not contain {entry.subdir}/")
+    except BaseException:
+        if created_root:
+            with contextlib.suppress(OSError):
+                root.rmdir()  # only if still empty: nothing else was ours
+        raise
     scene_path = target / entry.subdir if entry.subdir else target
     return {"name": entry.name, "path": str(scene_path), "format": entry.format, "archives": report}
-
-
-def _mkdir(p: Path) -> Path:
-    p.mkdir(parents=True, exist_ok=True)
-    return p

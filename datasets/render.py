@@ -19,8 +19,10 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from quadavoid import checks
 from quadavoid.calib import Camera
 from quadavoid.datasets.world import World
+from quadavoid.errors import OptionsError
 from quadavoid.frames import invert_pose
 
 NEAR_M = 0.05  # near clipping plane: faces closer than 5 cm to the lens are cut
@@ -33,8 +35,13 @@ class RenderOptions:
     background: int = 0  # grey level where no face is seen
 
     def __post_init__(self) -> None:
-        if self.noise_sigma < 0 or self.blur_sigma < 0:
-            raise ValueError("noise and blur must be non-negative")
+        checks.non_negative(self, "noise_sigma")
+        checks.non_negative(self, "blur_sigma")
+        checks.integer(self, "background", minimum=0)
+        if self.background > 255:
+            raise OptionsError(
+                "background", f"must be a grey level in [0, 255], got {self.background}"
+            )
 
 
 @dataclass(frozen=True)

@@ -8,18 +8,14 @@ source's conventions into these, so nothing downstream knows about KITTI or EuRo
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import cv2
 import numpy as np
 
-from quadavoid.calib import Camera
+from quadavoid.calib import Camera, ImageError, read_image
 from quadavoid.errors import QuadavoidError
-
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm", ".ppm", ".webp")
 
 
 class DatasetError(QuadavoidError):
@@ -98,20 +94,30 @@ class Scene:
             return None
         return np.array([f.timestamp for f in self.frames], dtype=np.float64)
 
+    def relative_pose(self, i: int, j: int) -> tuple[np.ndarray, np.ndarray]:
+        """Ground-truth (R, t) of camera j from camera i: x_j = R x_i + t.
+
+        ``T_cam_j_from_cam_i = inv(T_world_from_cam_j) · T_world_from_cam_i`` (a general inverse:
+        the poses of KITTI and Middlebury are orthonormal to their 7 printed digits only).
+        Raises DatasetError when the scene has no poses.
+        """
+        a, b = self.frames[i].T_world_from_cam, self.frames[j].T_world_from_cam
+        if a is None or b is None:
+            raise DatasetError(f"{self.root}: frames {i} and {j} have no ground-truth pose")
+        T = np.linalg.inv(b) @ a
+        return T[:3, :3], T[:3, 3]
+
     def camera_of(self, i: int) -> Camera:
         """The camera of frame ``i`` (its own where it has one, else the scene's)."""
         return self.frames[i].camera or self.camera
 
     def image(self, i: int) -> np.ndarray:
         """Frame ``i`` as an 8-bit grayscale image (H, W), read now."""
-        return read_gray(self.frames[i].path)
+        return read_frame(self.frames[i].path)
 
     def image_bgr(self, i: int) -> np.ndarray:
         """Frame ``i`` as an 8-bit BGR image (H, W, 3), read now."""
-        img = cv2.imread(os.fspath(self.frames[i].path), cv2.IMREAD_COLOR)
-        if img is None:
-            raise DatasetError(f"frame {self.frames[i].path} does not decode as an image")
-        return img
+        return read_frame(self.frames[i].path, color=True)
 
     def depth(self, i: int) -> np.ndarray | None:
         """True depth (H, W) float32 metres of frame ``i`` (synthetic scenes), inf where empty."""
@@ -147,17 +153,15 @@ class Scene:
         }
 
 
-def read_gray(path: Path) -> np.ndarray:
-    """An image file as 8-bit grayscale, or a DatasetError naming the file."""
-    if not path.is_file():
-        raise DatasetError(f"frame {path} is missing")
-    img = cv2.imread(os.fspath(path), cv2.IMREAD_GRAYSCALE)
-    if img is None:
-        raise DatasetError(f"frame {path} does not decode as an image")
-    return img
+def read_frame(path: Path, *, color: bool = False) -> np.ndarray:
+    """A frame's image file as 8-bit gray (or BGR), or a DatasetError naming the file."""
+    try:
+        return read_image(path, color=color)
+    except ImageError as exc:
+        raise DatasetError(f"frame {exc}") from exc
 
 
 def image_size(path: Path) -> tuple[int, int]:
     """(width, height) of an image file."""
-    h, w = read_gray(path).shape
+    h, w = read_frame(path).shape
     return w, h

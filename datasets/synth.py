@@ -18,7 +18,7 @@ from quadavoid.calib.camera import write_camera_yaml
 from quadavoid.datasets.layout import atomic_dir, frame_record, write_scene_json
 from quadavoid.datasets.render import Renderer, RenderOptions
 from quadavoid.datasets.world import World
-from quadavoid.frames import world_from_cam, pose_matrix, rotation_from_euler
+from quadavoid.frames import pose_matrix, rotation_from_euler, world_from_cam
 
 SYNTH_SPEED_M_S = 1.5  # timestamps as if flown at this speed (the paper's cruise is ~1-2 m/s)
 
