@@ -38,6 +38,7 @@ from pathlib import Path  # noqa: E402
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
+from quadavoid.datasets import load_scene  # noqa: E402
 from quadavoid.deps import import_pycolmap  # noqa: E402
 from quadavoid.recon import (  # noqa: E402
     EightPointEstimator,
@@ -51,7 +52,6 @@ from quadavoid.recon import (  # noqa: E402
     ransac,
 )
 from quadavoid.recon.epipolar import essential_from_pose, fundamental_from_essential  # noqa: E402
-from quadavoid.recon.evaluation import load_kitti_chunk, load_middlebury  # noqa: E402
 from quadavoid.recon.metrics import (  # noqa: E402
     rotation_error_deg,
     summarize,
@@ -84,7 +84,7 @@ def _errors(R, t, R_gt, t_gt):
 
 def accuracy(seq, step: int, with_pipeline: bool, first_octave: int = -1) -> dict:
     cam = seq.camera
-    pairs = range(0, len(seq.paths) - 1, step)
+    pairs = range(0, len(seq) - 1, step)
     feats: dict[int, object] = {}
     sift_s = {}
     fopt = FeatureOptions(first_octave=first_octave)
@@ -276,16 +276,16 @@ def main() -> None:
     def log(*a):
         print(*a, flush=True)
 
-    for key, loader, folder, pipeline, octave in (
-        ("kitti", load_kitti_chunk, "kitti_odometry_07_frames0000-0059", True, 0),
-        ("kitti_first_octave_m1", load_kitti_chunk, "kitti_odometry_07_frames0000-0059", True, -1),
-        ("templeRing", load_middlebury, "middlebury_templeRing", False, -1),
+    for key, folder, pipeline, octave in (
+        ("kitti", "kitti_odometry_07_frames0000-0059", True, 0),
+        ("kitti_first_octave_m1", "kitti_odometry_07_frames0000-0059", True, -1),
+        ("templeRing", "middlebury_templeRing", False, -1),
     ):
         path = DATA / folder
         if not path.is_dir():
             log(f"{key}: {path} not found, skipped")
             continue
-        acc = accuracy(loader(path), step, pipeline, octave)
+        acc = accuracy(load_scene(path), step, pipeline, octave)
         result[key] = acc
         log(
             f"\n== {key}: {acc['pairs']} consecutive pairs, SIFT first octave {octave} "

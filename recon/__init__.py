@@ -4,6 +4,12 @@ RANSAC -> R, t by SVD of E -> Eq. 4 linear triangulation -> Eq. 6 base-frame poi
 The library works on images and a :class:`quadavoid.calib.Camera`; it never prints or exits.
 """
 
+from quadavoid.frames import (
+    R_BODY_FROM_CAM,
+    base_from_cam,
+    points_in_base_from_cam,
+    rotation_from_euler,
+)
 from quadavoid.recon.epipolar import (
     EightPointEstimator,
     HomographyEstimator,
@@ -24,12 +30,6 @@ from quadavoid.recon.features import (
     extract_features,
     match_features,
 )
-from quadavoid.frames import (
-    R_BODY_FROM_CAM,
-    base_from_cam,
-    points_in_base_from_cam,
-    rotation_from_euler,
-)
 from quadavoid.recon.metrics import rotation_error_deg, translation_direction_error_deg
 from quadavoid.recon.pose import (
     motions_from_essential,
@@ -42,7 +42,7 @@ from quadavoid.recon.ransac import RansacOptions, RansacReport, num_trials_requi
 from quadavoid.recon.sequence import (
     PairReport,
     SequenceReport,
-    pairs_from_spec,
+    frame_pairs,
     reconstruct_sequence,
 )
 from quadavoid.recon.twoview import (
@@ -71,6 +71,7 @@ __all__ = [
     "essential_from_pose",
     "estimate_two_view",
     "extract_features",
+    "frame_pairs",
     "fundamental_eight_point",
     "fundamental_from_essential",
     "hartley_normalization",
@@ -78,7 +79,6 @@ __all__ = [
     "match_features",
     "motions_from_essential",
     "num_trials_required",
-    "pairs_from_spec",
     "points_in_base_from_cam",
     "pose_from_essential",
     "project_to_essential",

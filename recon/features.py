@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from quadavoid import checks
 from quadavoid.recon.errors import ReconstructionError
 
 
@@ -23,12 +24,11 @@ class FeatureOptions:
     first_octave: int = -1
 
     def __post_init__(self) -> None:
-        if self.max_features < 0:
-            raise ValueError(f"max_features must be >= 0, got {self.max_features}")
-        if self.contrast_threshold <= 0 or self.edge_threshold <= 0:
-            raise ValueError("contrast_threshold and edge_threshold must be positive")
-        if self.first_octave not in (-1, 0):
-            raise ValueError(f"first_octave must be -1 or 0, got {self.first_octave}")
+        checks.integer(self, "max_features", minimum=0)
+        checks.positive(self, "contrast_threshold")
+        checks.positive(self, "edge_threshold")
+        checks.integer(self, "first_octave")
+        checks.one_of(self, "first_octave", (-1, 0))
 
 
 @dataclass(frozen=True)
@@ -39,8 +39,8 @@ class MatchOptions:
     mutual: bool = True  # keep a match only if it is also the best match in reverse
 
     def __post_init__(self) -> None:
-        if not 0.0 < self.ratio <= 1.0:
-            raise ValueError(f"ratio must be in (0, 1], got {self.ratio}")
+        checks.in_range(self, "ratio", 0.0, 1.0, low_open=True)
+        checks.boolean(self, "mutual")
 
 
 @dataclass(frozen=True, eq=False)

@@ -1,4 +1,4 @@
-"""Pose errors against ground truth and ground-truth relative poses of the shared datasets."""
+"""Pose errors against ground truth (or a reference library), and their summary statistics."""
 
 from __future__ import annotations
 
@@ -17,19 +17,6 @@ def translation_direction_error_deg(t_est: np.ndarray, t_gt: np.ndarray) -> floa
     b = np.asarray(t_gt, dtype=np.float64)
     c = a @ b / max(np.linalg.norm(a) * np.linalg.norm(b), 1e-300)
     return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
-
-
-def cam2_from_cam1_from_cam_to_world(T1: np.ndarray, T2: np.ndarray) -> np.ndarray:
-    """T_cam2_from_cam1 = inv(T_world_from_cam2) @ T_world_from_cam1 (KITTI poses, 4×4)."""
-    return np.linalg.inv(T2) @ T1
-
-
-def cam2_from_cam1_from_world_to_cam(
-    R1: np.ndarray, t1: np.ndarray, R2: np.ndarray, t2: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Relative pose from world-to-camera poses (Middlebury): R21 = R2 R1ᵀ, t21 = t2 − R21 t1."""
-    R21 = R2 @ R1.T
-    return R21, t2 - R21 @ t1
 
 
 def summarize(values: list[float] | np.ndarray) -> dict[str, float | None]:

@@ -27,6 +27,9 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from quadavoid import checks
+from quadavoid.errors import OptionsError
+
 
 class Estimator(Protocol):
     sample_size: int
@@ -51,18 +54,24 @@ class RansacOptions:
     lo_threshold_multiplier: float = 2.0  # LO first refits on a looser set, then shrinks to 1×
 
     def __post_init__(self) -> None:
-        if not (self.max_error > 0 and math.isfinite(self.max_error)):
-            raise ValueError(f"max_error must be a positive number, got {self.max_error}")
-        if not 0.0 < self.confidence < 1.0:
-            raise ValueError(f"confidence must be in (0, 1), got {self.confidence}")
-        if self.min_num_trials < 1 or self.max_num_trials < self.min_num_trials:
-            raise ValueError("need 1 <= min_num_trials <= max_num_trials")
-        if self.batch_size < 1:
-            raise ValueError(f"batch_size must be >= 1, got {self.batch_size}")
-        if not 0.0 <= self.min_inlier_ratio <= 1.0:
-            raise ValueError(f"min_inlier_ratio must be in [0, 1], got {self.min_inlier_ratio}")
-        if self.lo_num_iterations < 0 or self.lo_threshold_multiplier < 1.0:
-            raise ValueError("need lo_num_iterations >= 0 and lo_threshold_multiplier >= 1")
+        checks.positive(self, "max_error")
+        checks.in_range(self, "confidence", 0.0, 1.0, low_open=True, high_open=True)
+        checks.integer(self, "min_num_trials", minimum=1)
+        checks.integer(self, "max_num_trials", minimum=1)
+        if self.max_num_trials < self.min_num_trials:
+            raise OptionsError(
+                "max_num_trials",
+                f"must be >= min_num_trials ({self.min_num_trials}), got {self.max_num_trials}",
+            )
+        checks.integer(self, "batch_size", minimum=1)
+        checks.probability(self, "min_inlier_ratio")
+        checks.boolean(self, "local_optimization")
+        checks.integer(self, "lo_num_iterations", minimum=0)
+        checks.finite(self, "lo_threshold_multiplier")
+        if self.lo_threshold_multiplier < 1.0:
+            raise OptionsError(
+                "lo_threshold_multiplier", f"must be >= 1, got {self.lo_threshold_multiplier}"
+            )
 
 
 @dataclass

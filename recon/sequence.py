@@ -1,13 +1,12 @@
 """Reconstruct many pairs of an image sequence, features computed once per frame.
 
-Works on an image accessor and a camera (no dependency on ``quadavoid.datasets``): the CLI
-passes ``scene.image``, ``scene.camera`` and ``scene.poses``.
+Works on an image accessor and a camera (no dependency on ``quadavoid.datasets``): the
+``reconstruct`` action passes ``scene.image``, ``scene.camera`` and ``scene.poses``.
 """
 
 from __future__ import annotations
 
 import itertools
-import re
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -15,9 +14,9 @@ from typing import Any
 
 import numpy as np
 
+from quadavoid.frames import points_in_base_from_cam
 from quadavoid.recon.errors import ReconstructionError
 from quadavoid.recon.features import FeatureOptions, Features, MatchOptions, extract_features
-from quadavoid.frames import points_in_base_from_cam
 from quadavoid.recon.metrics import (
     rotation_error_deg,
     summarize,
@@ -26,33 +25,38 @@ from quadavoid.recon.metrics import (
 from quadavoid.recon.twoview import TwoViewOptions, TwoViewResult, reconstruct_pair
 
 
-def pairs_from_spec(spec: str, num_frames: int, step: int = 1) -> list[tuple[int, int]]:
-    """Frame pairs from ``consecutive`` (frames 0, K, 2K, … each with the next), ``all`` (every
-    pair of those frames) or ``I:J`` (one pair, 0-based)."""
-    if step < 1:
-        raise ReconstructionError(f"--step must be >= 1, got {step}")
+def frame_pairs(
+    num_frames: int,
+    pairs: tuple[tuple[int, int], ...] | None = None,
+    step: int = 1,
+    all_pairs: bool = False,
+) -> list[tuple[int, int]]:
+    """The frame pairs to reconstruct, 0-based, each (i, j) with i < j.
+
+    ``pairs`` as given (each frame index checked against ``num_frames``); else of the frames
+    0, K, 2K, … (K = ``step``) every pair with ``all_pairs``, or each with the next.
+
+    Raises:
+        ReconstructionError: fewer than two frames, a pair outside the scene, or a step that
+            leaves fewer than two frames; the message names the field.
+    """
     if num_frames < 2:
         raise ReconstructionError(f"need at least 2 frames, the scene has {num_frames}")
+    if pairs is not None:
+        for a, b in pairs:
+            if max(a, b) >= num_frames:
+                raise ReconstructionError(
+                    f"pairs: ({a}, {b}) is not two frames of 0..{num_frames - 1}"
+                )
+        return [(int(a), int(b)) for a, b in pairs]
+    if step < 1:
+        raise ReconstructionError(f"step must be >= 1, got {step}")
     chosen = list(range(0, num_frames, step))
-    if spec == "consecutive":
-        pairs = list(itertools.pairwise(chosen))
-    elif spec == "all":
-        pairs = [(a, b) for k, a in enumerate(chosen) for b in chosen[k + 1 :]]
-    else:
-        m = re.fullmatch(r"(\d+):(\d+)", spec.strip())
-        if not m:
-            raise ReconstructionError(
-                f"--pairs must be 'consecutive', 'all' or I:J (e.g. 0:5), got {spec!r}"
-            )
-        a, b = int(m.group(1)), int(m.group(2))
-        if a == b or max(a, b) >= num_frames:
-            raise ReconstructionError(
-                f"pair {a}:{b} is not two different frames of 0..{num_frames - 1}"
-            )
-        pairs = [(a, b)]
-    if not pairs:
-        raise ReconstructionError(f"--step {step} leaves fewer than 2 of {num_frames} frames")
-    return pairs
+    if len(chosen) < 2:
+        raise ReconstructionError(f"step {step} leaves fewer than 2 of {num_frames} frames")
+    if all_pairs:
+        return [(a, b) for k, a in enumerate(chosen) for b in chosen[k + 1 :]]
+    return list(itertools.pairwise(chosen))
 
 
 @dataclass
@@ -65,7 +69,7 @@ class PairReport:
     image2: str
     result: TwoViewResult
     matches: np.ndarray  # (M, 2) feature indices
-    scale_m: float | None = None  # |t| in metres (from ground truth or --baseline)
+    scale_m: float | None = None  # |t| in metres (from ground truth or the given baseline)
     scale_source: str = "up to scale"
     rot_err_deg: float | None = None
     trans_dir_err_deg: float | None = None
@@ -146,10 +150,12 @@ def reconstruct_sequence(
     and ``position`` (x, y, z) of the body at image 1, points are also given in the base frame
     (Eq. 6).
     """
-    if baseline_m is not None and not baseline_m > 0:
-        raise ReconstructionError(f"--baseline must be positive metres, got {baseline_m}")
+    if baseline_m is not None and not (np.isfinite(baseline_m) and baseline_m > 0):
+        raise ReconstructionError(
+            f"baseline_m must be a positive number of metres, got {baseline_m}"
+        )
     if (attitude is None) != (position is None):
-        raise ReconstructionError("give both --attitude and --position, or neither")
+        raise ReconstructionError("attitude and position go together: give both, or neither")
     feats: dict[int, Features] = {}
     ftimes: dict[int, float] = {}
 

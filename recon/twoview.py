@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from quadavoid import checks
 from quadavoid.recon.epipolar import (
     EightPointEstimator,
     HomographyEstimator,
@@ -38,6 +39,7 @@ from quadavoid.recon.ransac import RansacOptions, ransac
 
 METHODS = ("paper", "refined")
 ESTIMATORS = ("essential", "fundamental")
+REFINE_LOSSES = ("linear", "soft_l1", "huber", "cauchy", "arctan")  # scipy least_squares
 
 
 @dataclass(frozen=True)
@@ -73,17 +75,29 @@ class TwoViewOptions:
     seed: int = 0  # RANSAC random seed
 
     def __post_init__(self) -> None:
-        if self.method not in METHODS:
-            raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
-        if self.estimator not in ESTIMATORS:
-            raise ValueError(f"estimator must be one of {ESTIMATORS}, got {self.estimator!r}")
-        for name in ("max_error_px", "max_reproj_error_px", "refine_inlier_multiplier"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
-        if self.min_num_matches < 8 or self.min_num_inliers < 8:
-            raise ValueError("min_num_matches and min_num_inliers must be >= 8 (eight-point)")
-        if not 0.0 <= self.min_front_ratio <= 1.0:
-            raise ValueError(f"min_front_ratio must be in [0, 1], got {self.min_front_ratio}")
+        checks.one_of(self, "method", METHODS)
+        checks.one_of(self, "estimator", ESTIMATORS)
+        for name in (
+            "max_error_px",
+            "max_reproj_error_px",
+            "refine_inlier_multiplier",
+        ):
+            checks.positive(self, name)
+        for name in (
+            "min_parallax_px",
+            "max_H_inlier_ratio",
+            "min_rotation_tri_angle_deg",
+            "min_tri_angle_deg",
+        ):
+            checks.non_negative(self, name)
+        checks.in_range(self, "confidence", 0.0, 1.0, low_open=True, high_open=True)
+        checks.integer(self, "max_num_trials", minimum=1)
+        # the eight-point algorithm needs eight correspondences
+        checks.integer(self, "min_num_matches", minimum=8)
+        checks.integer(self, "min_num_inliers", minimum=8)
+        checks.probability(self, "min_front_ratio")
+        checks.one_of(self, "refine_loss", REFINE_LOSSES)
+        checks.integer(self, "seed", minimum=0)
 
 
 @dataclass

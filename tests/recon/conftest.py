@@ -76,3 +76,20 @@ def make_scene(
 @pytest.fixture
 def scene_factory():
     return make_scene
+
+
+@pytest.fixture(scope="session")
+def short_demo(tmp_path_factory):
+    """The first 2.9 m of the demo corridor's path, 5 rendered frames 0.73 m apart (the demo's
+    own spacing): exact poses, metric, cheap enough for the fast suite."""
+    import tomllib
+
+    from quadavoid import datasets
+
+    spec = tomllib.loads(datasets.world.scene_file("demo").read_text())
+    spec["path"]["goal"] = [2.05, 2.05, 3.0]
+    spec["path"]["frames"] = 5
+    world = datasets.world_from_spec(spec, source="demo (first 2.9 m)")
+    folder = tmp_path_factory.mktemp("short_demo") / "scene"
+    datasets.synthesize(world, folder)
+    return folder

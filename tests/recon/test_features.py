@@ -6,8 +6,9 @@ import cv2
 import numpy as np
 import pytest
 
+from quadavoid.errors import OptionsError
 from quadavoid.recon import ReconstructionError, extract_features, match_features
-from quadavoid.recon.features import FeatureOptions, MatchOptions, _match_opencv
+from quadavoid.recon.features import FeatureOptions, MatchOptions
 
 
 def _texture(seed=0, size=(360, 480), cell=8):
@@ -58,19 +59,40 @@ def test_first_octave_0_recovers_a_shift_and_is_cheaper():
     assert np.mean(np.all(np.abs(d - [-5, 9]) < 0.5, axis=1)) > 0.97
     fine = _texture(5, size=(480, 640), cell=2)  # detail at 2 px: octave -1's scales
     assert len(extract_features(fine, opt)) < 0.2 * len(extract_features(fine))
-    with pytest.raises(ValueError, match="first_octave"):
+    with pytest.raises(OptionsError, match=r"first_octave must be one of \(-1, 0\), got 1"):
         FeatureOptions(first_octave=1)
 
 
-def test_dense_matching_equals_opencv_bfmatcher():
+def _bf_reference(f1, f2, ratio, mutual):
+    """Matches as OpenCV computes them: BFMatcher.knnMatch(k=2), Lowe's ratio on the L2
+    distances, and for the mutual check BFMatcher.match in the reverse direction."""
+    bf = cv2.BFMatcher(cv2.NORM_L2)
+    out = set()
+    back = {m.queryIdx: m.trainIdx for m in bf.match(f2.descriptors, f1.descriptors)}
+    for m in bf.knnMatch(f1.descriptors, f2.descriptors, k=2):
+        if len(m) == 2 and m[0].distance < ratio * m[1].distance:
+            if not mutual or back.get(m[0].trainIdx) == m[0].queryIdx:
+                out.add((m[0].queryIdx, m[0].trainIdx))
+    return out
+
+
+@pytest.mark.parametrize(
+    "opt", [MatchOptions(), MatchOptions(mutual=False), MatchOptions(ratio=0.6)], ids=str
+)
+def test_matching_equals_opencv_bfmatcher_knn_ratio_mutual(opt, monkeypatch):
+    import quadavoid.recon.features as features_mod
+
     img = _texture(1)
     warped = cv2.warpAffine(img, cv2.getRotationMatrix2D((240, 180), 8, 1.05), (480, 360))
     f1, f2 = extract_features(img), extract_features(warped)
-    for opt in (MatchOptions(), MatchOptions(mutual=False), MatchOptions(ratio=0.6)):
-        ours = {tuple(r) for r in match_features(f1, f2, opt)}
-        ref = {tuple(r) for r in _match_opencv(f1, f2, opt)}
-        assert len(ours ^ ref) <= 1  # float32 ties at most
-        assert len(ours) > 50
+    ref = _bf_reference(f1, f2, opt.ratio, opt.mutual)
+    assert len(ref) > 50
+    dense = {tuple(r) for r in match_features(f1, f2, opt)}
+    assert len(dense ^ ref) <= 1  # float32 ties at most
+    # the large-set path (through cv2.BFMatcher) gives the same matches
+    monkeypatch.setattr(features_mod, "_DENSE_MATCH_MAX", 0)
+    large = {tuple(r) for r in match_features(f1, f2, opt)}
+    assert len(large ^ ref) <= 1
 
 
 def test_mutual_check_only_removes_matches():

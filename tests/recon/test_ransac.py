@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from quadavoid.errors import OptionsError
 from quadavoid.recon.epipolar import (
     EightPointEstimator,
     essential_from_pose,
@@ -38,12 +39,18 @@ def test_draw_samples_are_distinct_and_in_range():
 
 
 def test_options_are_validated():
-    with pytest.raises(ValueError, match="max_error"):
-        RansacOptions(max_error=0)
-    with pytest.raises(ValueError, match="confidence"):
-        RansacOptions(confidence=1.0)
-    with pytest.raises(ValueError, match="min_num_trials"):
-        RansacOptions(min_num_trials=100, max_num_trials=10)
+    for kwargs, field in (
+        ({"max_error": 0}, "max_error"),
+        ({"max_error": float("nan")}, "max_error"),
+        ({"confidence": 1.0}, "confidence"),
+        ({"min_num_trials": 100, "max_num_trials": 10}, "max_num_trials"),
+        ({"min_num_trials": 2.5}, "min_num_trials"),
+        ({"min_inlier_ratio": 1.5}, "min_inlier_ratio"),
+        ({"lo_threshold_multiplier": 0.5}, "lo_threshold_multiplier"),
+    ):
+        with pytest.raises(OptionsError, match=f"^{field} ") as info:
+            RansacOptions(**kwargs)
+        assert info.value.field == field
 
 
 def _noise_free_with_outliers(scene_factory, seed=1):

@@ -13,6 +13,7 @@ import functools
 import numpy as np
 import pytest
 
+from quadavoid.datasets import load_scene
 from quadavoid.recon import (
     FeatureOptions,
     TwoViewOptions,
@@ -20,7 +21,6 @@ from quadavoid.recon import (
     extract_features,
     match_features,
 )
-from quadavoid.recon.evaluation import load_kitti_chunk, load_middlebury
 from quadavoid.recon.metrics import rotation_error_deg, translation_direction_error_deg
 from quadavoid.recon.reference import opencv_relative_pose, pycolmap_relative_pose
 
@@ -32,7 +32,7 @@ TEMPLE = "middlebury_templeRing"
 
 @functools.cache
 def _sequence(folder: str):
-    return load_kitti_chunk(folder) if KITTI in folder else load_middlebury(folder)
+    return load_scene(folder)
 
 
 @functools.cache

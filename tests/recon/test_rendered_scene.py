@@ -6,17 +6,46 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from quadavoid import datasets
 from quadavoid.recon import reconstruct_sequence
+from quadavoid.recon.metrics import rotation_error_deg, translation_direction_error_deg
 
 
 @pytest.fixture(scope="module")
 def rendered(tmp_path_factory):
-    datasets = pytest.importorskip("quadavoid.datasets")
     folder = tmp_path_factory.mktemp("render") / "demo"
     datasets.synthesize(datasets.load_world("demo"), folder)
     return datasets.load_scene(folder)
 
 
+def test_features_computed_once_per_frame_and_truth_scale(short_demo, monkeypatch):
+    import quadavoid.recon.sequence as seq_mod
+
+    sc = datasets.load_scene(short_demo)
+    calls = []
+    real = seq_mod.extract_features
+
+    def counting(img, opts=None):
+        calls.append(img)
+        return real(img, opts)
+
+    monkeypatch.setattr(seq_mod, "extract_features", counting)
+    rep = reconstruct_sequence(
+        sc.image, sc.names, sc.camera, [(0, 1), (1, 2)], T_world_from_cam=sc.poses
+    )
+    assert len(calls) == 3  # frame 1 serves both pairs, extracted once
+    for p in rep.pairs:
+        # the truth, from the renderer's poses: camera-centre distance and T_cam2_from_cam1
+        Ti, Tj = sc.poses[p.i], sc.poses[p.j]
+        assert p.scale_m == pytest.approx(np.linalg.norm(Tj[:3, 3] - Ti[:3, 3]), rel=1e-12)
+        assert p.scale_source == "ground truth"
+        T_rel = np.linalg.inv(Tj) @ Ti
+        assert p.result.ok, p.result.reason
+        assert rotation_error_deg(p.result.R_cam2_from_cam1, T_rel[:3, :3]) < 0.1
+        assert translation_direction_error_deg(p.result.t_cam2_from_cam1, T_rel[:3, 3]) < 2.0
+
+
+@pytest.mark.slow
 def test_rendered_demo_scene_pose_and_depth(rendered):
     sc = rendered
     pairs = [(i, i + 1) for i in range(0, len(sc) - 1, 3)]  # 13 pairs along the path

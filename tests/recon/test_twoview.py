@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from quadavoid.errors import OptionsError
 from quadavoid.recon import ReconstructionError, TwoViewOptions, estimate_two_view
 from quadavoid.recon.epipolar import (
     essential_from_pose,
@@ -134,7 +135,7 @@ def test_bad_input_raises_clear_errors(scene_factory):
         estimate_two_view(bad, s.pixels2, s.camera)
     with pytest.raises(ReconstructionError, match=r"\(N, 2\)"):
         estimate_two_view(s.pixels1.ravel(), s.pixels2, s.camera)
-    with pytest.raises(ValueError, match="method"):
+    with pytest.raises(OptionsError, match="method must be one of"):
         TwoViewOptions(method="colmap")
 
 
