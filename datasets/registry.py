@@ -231,7 +231,7 @@ def fetch(
     if root.exists() and not root.is_dir():
         raise DatasetError(f"data_dir {root} exists and is not a folder")
     target = root / entry.name
-    created_root = not root.exists()
+    created = [p for p in (root, *root.parents) if not p.exists()]  # ours to remove on failure
     report = []
     try:
         with (
@@ -264,9 +264,9 @@ def fetch(
             if entry.subdir and not (tmp / entry.subdir).is_dir():
                 raise DatasetError(f"{entry.name}: the archives do not contain {entry.subdir}/")
     except BaseException:
-        if created_root:
+        for folder in created:  # deepest first; rmdir only removes a folder still empty
             with contextlib.suppress(OSError):
-                root.rmdir()  # only if still empty: nothing else was ours
+                folder.rmdir()
         raise
     scene_path = target / entry.subdir if entry.subdir else target
     return {"name": entry.name, "path": str(scene_path), "format": entry.format, "archives": report}

@@ -30,7 +30,19 @@ def test_synth_writes_exact_ground_truth(synth_scene):
     scene = load_scene(synth_scene)
     world = load_world("demo")
     assert scene.format == "quadavoid" and len(scene) == 5
-    np.testing.assert_array_equal(scene.poses, path_poses(world, 5))
+    # The truth from first principles: the demo flies A (0,0,3) -> D (20,20,3) level at yaw 0,
+    # so the camera centres are evenly spaced on that segment and the mount (optical axis 45°
+    # off the body x axis, level) makes the camera look along (1, 1, 0)/√2 with image-down
+    # along −z and image-right along (1, −1, 0)/√2 (x = y × z, OpenCV's axes).
+    a = 1 / np.sqrt(2)
+    R_expected = np.column_stack([[a, -a, 0.0], [0.0, 0.0, -1.0], [a, a, 0.0]])
+    for k, T in enumerate(scene.poses):
+        np.testing.assert_allclose(T[:3, 3], [5.0 * k, 5.0 * k, 3.0], atol=1e-12)
+        np.testing.assert_allclose(T[:3, :3], R_expected, atol=1e-12)
+        np.testing.assert_array_equal(T[3], [0, 0, 0, 1])
+    np.testing.assert_array_equal(scene.poses, path_poses(world, 5))  # what synth wrote
+    # timestamps as flown at SYNTH_SPEED_M_S = 1.5 m/s: 7.07 m between frames
+    np.testing.assert_allclose(np.diff(scene.timestamps), np.hypot(5.0, 5.0) / 1.5)
     assert scene.camera == world.camera
     assert [o.name for o in scene.obstacles] == ["box"]
     np.testing.assert_array_equal(scene.obstacles[0].footprint, world.obstacles[0].footprint)

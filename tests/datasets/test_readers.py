@@ -11,15 +11,13 @@ import pytest
 from quadavoid.datasets import DatasetError, decompose_projection, load_scene
 from quadavoid.frames import invert_pose
 
-pytestmark = pytest.mark.data
-
-
 def _raw_rows(path, n):
     return np.array(
         [line.split() for line in path.read_text().splitlines() if line.strip()], float
     ).reshape(-1, n)
 
 
+@pytest.mark.data
 def test_kitti_relative_poses_match_poses_txt(dataset):
     root = dataset("kitti_odometry_07_frames0000-0059")
     scene = load_scene(root)
@@ -39,6 +37,7 @@ def test_kitti_relative_poses_match_poses_txt(dataset):
     assert scene.image(0).shape == (370, 1226)
 
 
+@pytest.mark.data
 def test_middlebury_relative_poses_match_par_file(dataset):
     root = dataset("middlebury_templeRing")
     scene = load_scene(root)
@@ -56,6 +55,7 @@ def test_middlebury_relative_poses_match_par_file(dataset):
     np.testing.assert_allclose(scene.camera.K, raw["templeR0001.png"][:9].reshape(3, 3))
 
 
+@pytest.mark.data
 def test_vgg_points_reproject_onto_their_corners(dataset):
     root = dataset("vgg_merton_college_1")
     scene = load_scene(root)
@@ -92,6 +92,7 @@ def test_decompose_projection_round_trip():
     np.testing.assert_allclose(t2, t, atol=1e-9)
 
 
+@pytest.mark.data
 def test_euroc_frames_imu_and_mount(dataset):
     scene = load_scene(dataset("euroc_V1_01_easy_static_sample"))
     assert scene.format == "euroc" and len(scene) == 10 and not scene.has_poses
@@ -105,11 +106,12 @@ def test_euroc_frames_imu_and_mount(dataset):
     assert scene.camera.fx == pytest.approx(458.654)
 
 
+@pytest.mark.data
 def test_plain_folder_needs_a_camera(dataset, tmp_path):
     src = dataset("opencv_chessboard_left_right")
     for name in ("left01.jpg", "left02.jpg"):
         shutil.copy(src / name, tmp_path / name)
-    with pytest.raises(DatasetError, match="--camera"):
+    with pytest.raises(DatasetError, match="without camera.yaml: give a camera"):
         load_scene(tmp_path)
     scene = load_scene(tmp_path, camera=src / "left_intrinsics.yml")
     assert scene.format == "folder" and scene.names == ["left01.jpg", "left02.jpg"]
@@ -133,6 +135,7 @@ def kitti_copy(dataset, tmp_path):
     return dst
 
 
+@pytest.mark.data
 def test_pose_file_with_wrong_line_count(kitti_copy):
     lines = (kitti_copy / "poses.txt").read_text().splitlines()
     (kitti_copy / "poses.txt").write_text("\n".join(lines[:2]) + "\n")
@@ -140,6 +143,7 @@ def test_pose_file_with_wrong_line_count(kitti_copy):
         load_scene(kitti_copy)
 
 
+@pytest.mark.data
 def test_pose_file_with_non_finite_values(kitti_copy):
     lines = (kitti_copy / "poses.txt").read_text().splitlines()
     lines[1] = " ".join(["nan", *lines[1].split()[1:]])
@@ -148,6 +152,7 @@ def test_pose_file_with_non_finite_values(kitti_copy):
         load_scene(kitti_copy)
 
 
+@pytest.mark.data
 def test_undecodable_frame_is_named(kitti_copy):
     (kitti_copy / "image_0" / "000001.png").write_bytes(b"garbage")
     scene = load_scene(kitti_copy)  # images are read lazily

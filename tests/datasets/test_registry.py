@@ -11,6 +11,8 @@ from dataclasses import replace
 
 import pytest
 
+from quadavoid.errors import OutputExistsError
+
 from quadavoid.datasets import (
     REGISTRY,
     Archive,
@@ -83,7 +85,7 @@ def test_checksum_mismatch_leaves_nothing(archive, tmp_path):
 
 def test_unrecorded_checksum_needs_consent(archive, tmp_path):
     unknown = replace(archive, archives=(replace(archive.archives[0], sha256=None),))
-    with pytest.raises(DatasetError, match="--allow-unverified"):
+    with pytest.raises(DatasetError, match="set allow_unverified to download"):
         fetch(unknown, tmp_path)
     assert list(tmp_path.iterdir()) == []
     report = fetch(unknown, tmp_path, allow_unverified=True)
@@ -106,7 +108,7 @@ def test_broken_archive_and_missing_file(server, archive, tmp_path):
 
 def test_existing_dataset_kept_without_force(archive, tmp_path):
     fetch(archive, tmp_path)
-    with pytest.raises(Exception, match="--force"):
+    with pytest.raises(OutputExistsError, match=r"tiny already exists; set force to replace it"):
         fetch(archive, tmp_path)
     fetch(archive, tmp_path, force=True)
 
@@ -130,3 +132,34 @@ def test_registry_names_origin_license_size_for_the_five_datasets():
 def test_mirror_keeps_file_names_and_checksums():
     entry = with_mirror(get_entry("middlebury-templering"), "http://127.0.0.1:9/m/")
     assert entry.archives[0].url == "http://127.0.0.1:9/m/templeRing.zip"
+
+
+def test_mirror_with_a_bad_protocol_is_refused_by_name():
+    for bad in ("htp://mirror.local/x", "mirror.local/x", "file:///tmp/x", "https://"):
+        with pytest.raises(DatasetError, match="mirror must be a URL starting with"):
+            with_mirror(get_entry("middlebury-templering"), bad)
+
+
+def test_fetch_reports_progress_in_bytes_without_tqdm(archive, tmp_path, monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "tqdm", None)  # as on a fresh install without tqdm
+    calls = []
+    fetch(archive, tmp_path, progress=lambda stage, done, total: calls.append((stage, done, total)))
+    size = len((archive_bytes := _served(archive)))
+    assert archive_bytes and calls and all(s == "downloading tiny.zip" for s, _, _ in calls)
+    assert calls[-1][1:] == (size, size)  # the last call reports every byte of the archive
+
+
+def test_failed_fetch_into_a_new_data_dir_leaves_nothing(archive, tmp_path):
+    bad = replace(archive, archives=(replace(archive.archives[0], sha256="0" * 64),))
+    with pytest.raises(DatasetError, match="checksum mismatch"):
+        fetch(bad, tmp_path / "new" / "data")
+    assert list(tmp_path.iterdir()) == []  # neither data_dir nor its new parent is left
+
+
+def _served(entry):
+    import urllib.request
+
+    with urllib.request.urlopen(entry.archives[0].url) as r:  # the local test server
+        return r.read()
