@@ -11,6 +11,7 @@ import pytest
 from quadavoid.datasets import DatasetError, decompose_projection, load_scene
 from quadavoid.frames import invert_pose
 
+
 def _raw_rows(path, n):
     return np.array(
         [line.split() for line in path.read_text().splitlines() if line.strip()], float
@@ -111,7 +112,7 @@ def test_plain_folder_needs_a_camera(dataset, tmp_path):
     src = dataset("opencv_chessboard_left_right")
     for name in ("left01.jpg", "left02.jpg"):
         shutil.copy(src / name, tmp_path / name)
-    with pytest.raises(DatasetError, match="without camera.yaml: give a camera"):
+    with pytest.raises(DatasetError, match=r"without camera\.yaml: give a camera"):
         load_scene(tmp_path)
     scene = load_scene(tmp_path, camera=src / "left_intrinsics.yml")
     assert scene.format == "folder" and scene.names == ["left01.jpg", "left02.jpg"]

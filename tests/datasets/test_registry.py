@@ -11,8 +11,6 @@ from dataclasses import replace
 
 import pytest
 
-from quadavoid.errors import OutputExistsError
-
 from quadavoid.datasets import (
     REGISTRY,
     Archive,
@@ -25,6 +23,7 @@ from quadavoid.datasets import (
     synthesize,
     with_mirror,
 )
+from quadavoid.errors import OutputExistsError
 
 
 @pytest.fixture(scope="module")
@@ -146,7 +145,7 @@ def test_fetch_reports_progress_in_bytes_without_tqdm(archive, tmp_path, monkeyp
     monkeypatch.setitem(sys.modules, "tqdm", None)  # as on a fresh install without tqdm
     calls = []
     fetch(archive, tmp_path, progress=lambda stage, done, total: calls.append((stage, done, total)))
-    size = len((archive_bytes := _served(archive)))
+    size = len(archive_bytes := _served(archive))
     assert archive_bytes and calls and all(s == "downloading tiny.zip" for s, _, _ in calls)
     assert calls[-1][1:] == (size, size)  # the last call reports every byte of the archive
 
