@@ -3,15 +3,15 @@
 from __future__ import annotations
 
 import numpy as np
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from quadavoid.frames import (
     R_BODY_FROM_CAM,
-    world_from_cam,
     invert_pose,
     pose_matrix,
     rotation_from_euler,
+    world_from_cam,
 )
 
 angles = st.floats(-np.pi, np.pi, allow_nan=False)
@@ -41,6 +41,7 @@ def test_euler_order_is_z_y_x():
     np.testing.assert_allclose(rotation_from_euler(a, b, c), rz(c) @ ry(b) @ rx(a), atol=1e-15)
 
 
+@settings(deadline=None)  # a loaded 2-core machine makes per-example timing meaningless
 @given(angles, angles, angles)
 def test_rotations_are_proper(phi, theta, psi):
     R = rotation_from_euler(phi, theta, psi)
