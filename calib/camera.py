@@ -320,6 +320,9 @@ def _first_mat(fs: cv2.FileStorage, p: Path, *keys: str) -> np.ndarray | None:
         except cv2.error as exc:
             raise CalibrationError(f"{p}: {key} is not a valid OpenCV matrix: {exc.err}") from exc
         if mat is None:
+            rows, cols = node.getNode("rows"), node.getNode("cols")
+            if not rows.empty() and not cols.empty() and rows.real() * cols.real() == 0:
+                return np.zeros((0, 1))  # an empty matrix: e.g. no distortion terms
             raise CalibrationError(f"{p}: {key} is not an OpenCV matrix")
         return np.asarray(mat, dtype=np.float64)
     return None

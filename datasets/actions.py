@@ -29,8 +29,10 @@ def _paths(obj: Any, *names: str, optional: tuple[str, ...] = ()) -> None:
 
 def _scene_reader(obj: Any) -> None:
     """The common fields of actions that read a scene: format and camera."""
-    if obj.format is not None:
-        checks.one_of(obj, "format", tuple(READERS))
+    if obj.format is not None and obj.format not in READERS:
+        raise OptionsError(
+            "format", f"names an unknown format {obj.format!r}; known formats: {', '.join(READERS)}"
+        )
     _paths(obj, "camera", optional=("camera",))
 
 

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from quadavoid import checks
-from quadavoid.errors import OptionsError
+from quadavoid.errors import OptionsError, OutputExistsError
 from quadavoid.fileio import check_writable
 from quadavoid.progress import ProgressFn, Stage
 from quadavoid.recon.features import FeatureOptions
@@ -42,9 +42,11 @@ class ReconstructOptions:
     position_m: tuple[float, float, float] | None = None  # body x, y, z at image 1 (Eq. 6)
     check: str | None = None  # "pycolmap": also run pycolmap on the same pairs and compare
     verbose: bool = False  # let pycolmap's own log through (with check)
-    out_dir: Path | None = None  # reconstruction.json, per-pair PLY and COLMAP models
-    rerun_path: Path | None = None  # a rerun recording (.rrd) of images, matches, cameras
-    force: bool = False  # replace existing outputs
+    # reconstruction.json, per-pair PLY and COLMAP models; the folder is written whole (built
+    # beside it, then renamed), so it must be absent or empty unless force replaces it
+    out_dir: Path | None = None
+    rerun_path: Path | None = None  # a rerun recording (.rrd); may lie inside out_dir
+    force: bool = False  # replace existing outputs (out_dir as a whole)
 
     def __post_init__(self) -> None:
         for name in ("scene", "camera", "out_dir", "rerun_path"):
@@ -157,9 +159,18 @@ def reconstruct(
     """
     from quadavoid.datasets import load_scene  # the recon library itself never reads datasets
 
-    if options.out_dir is not None:
-        check_writable(options.out_dir / "reconstruction.json", force=options.force)
-    if options.rerun_path is not None:
+    out = options.out_dir
+    # The output folder is built beside its target and published whole, so it must be free
+    # (absent, or an empty folder) unless force replaces it; checked before any work.
+    replace_out = out is not None and (options.force or _empty_folder(out))
+    if out is not None and out.exists() and not replace_out:
+        raise OutputExistsError(f"{out} already exists; set force to replace it")
+    rerun_in_out = (
+        out is not None
+        and options.rerun_path is not None
+        and options.rerun_path.resolve().is_relative_to(out.resolve())
+    )
+    if options.rerun_path is not None and not rerun_in_out:
         check_writable(options.rerun_path, force=options.force)
     if options.check == "pycolmap":
         from quadavoid.deps import import_pycolmap
@@ -215,32 +226,42 @@ def reconstruct(
         },
         sequence=report,
     )
-    rerun = None
-    if options.rerun_path is not None:
-        from quadavoid.recon.export import write_rerun
+    if out is None:
+        rerun = _write_rerun(options.rerun_path, report, scene, options.force)
+        return replace(result, rerun=rerun)
+    from quadavoid.datasets.layout import atomic_dir
+    from quadavoid.recon.export import write_outputs
 
-        write_rerun(
-            options.rerun_path,
-            report.pairs,
-            scene.camera,
-            report.features,
-            scene.image_bgr,
-            force=options.force,
-        )
-        rerun = str(options.rerun_path)
-    files = None
-    if options.out_dir is not None:
-        from quadavoid.recon.export import write_outputs
-
+    with atomic_dir(out, force=replace_out) as tmp:
+        rerun_file = options.rerun_path
+        if rerun_in_out:
+            rerun_file = tmp / options.rerun_path.resolve().relative_to(out.resolve())
+        rerun = _write_rerun(rerun_file, report, scene, options.force)
+        if rerun is not None:
+            rerun = str(options.rerun_path)
         files = write_outputs(
-            options.out_dir,
+            tmp,
             report,
             scene.camera,
             scene.image_bgr,
             replace(result, rerun=rerun).to_dict(),
-            force=options.force,
+            force=False,
+            published_as=out,
         )
     return replace(result, rerun=rerun, files=files)
+
+
+def _write_rerun(path: Path | None, report: SequenceReport, scene: Any, force: bool) -> str | None:
+    if path is None:
+        return None
+    from quadavoid.recon.export import write_rerun
+
+    write_rerun(path, report.pairs, scene.camera, report.features, scene.image_bgr, force=force)
+    return str(path)
+
+
+def _empty_folder(path: Path) -> bool:
+    return path.is_dir() and not path.is_symlink() and not any(path.iterdir())
 
 
 def _floats(values: tuple[float, ...] | None) -> list[float] | None:

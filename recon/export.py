@@ -200,16 +200,25 @@ def write_outputs(
     document: dict[str, Any],
     *,
     force: bool,
+    published_as: str | os.PathLike[str] | None = None,
 ) -> dict[str, Any]:
     """Write ``reconstruction.json`` (``document`` plus the file list) and, for every pair that
     succeeded, ``pairs/IIII_JJJJ/points.ply`` (camera 1), ``points_base.ply`` (Eq. 6, when
     computed) and a COLMAP text model in ``pairs/IIII_JJJJ/colmap/``. Returns the file list.
+
+    ``published_as``: where ``out_dir`` will be once renamed into place (a temporary folder
+    published whole); the file list names the files there.
     """
     import json
 
     out = Path(out_dir)
+    shown = Path(published_as) if published_as is not None else out
+
+    def named(path: Path) -> str:
+        return str(shown / path.relative_to(out))
+
     check_writable(out / "reconstruction.json", force=force)  # before any work
-    files: dict[str, Any] = {"reconstruction": str(out / "reconstruction.json"), "pairs": {}}
+    files: dict[str, Any] = {"reconstruction": named(out / "reconstruction.json"), "pairs": {}}
     for rep in report.pairs:
         if not rep.result.ok or len(rep.points_in_cam1) == 0:
             continue
@@ -220,14 +229,16 @@ def write_outputs(
         px2 = report.features[rep.j].keypoints[idx[:, 1]]
         colors = colors_at(image_bgr(rep.i), px1)
         entry = {
-            "points": str(write_ply(folder / "points.ply", rep.points_in_cam1, colors, force=force))
+            "points": named(
+                write_ply(folder / "points.ply", rep.points_in_cam1, colors, force=force)
+            )
         }
         if rep.points_in_base is not None:
-            entry["points_base"] = str(
+            entry["points_base"] = named(
                 write_ply(folder / "points_base.ply", rep.points_in_base, colors, force=force)
             )
         t = res.t_cam2_from_cam1 * (rep.scale_m or 1.0)
-        entry["colmap"] = str(
+        entry["colmap"] = named(
             write_colmap_text(
                 folder / "colmap",
                 camera,

@@ -99,7 +99,7 @@ class SequenceReport:
     features: dict[int, Features] = field(default_factory=dict, repr=False)
 
     def to_dict(self) -> dict[str, Any]:
-        """The ``--json`` object: ``pairs`` (one summary each) and ``summary``."""
+        """The JSON report: ``pairs`` (one summary each) and ``summary``."""
         return {"pairs": [p.summary() for p in self.pairs], "summary": self.summary()}
 
     def summary(self) -> dict[str, Any]:
@@ -179,7 +179,7 @@ def reconstruct_sequence(
             gt_base = float(np.linalg.norm(T_rel[:3, 3]))
             rep.scale_m, rep.scale_source = gt_base, "ground truth"
         elif baseline_m is not None:
-            rep.scale_m, rep.scale_source = float(baseline_m), "--baseline"
+            rep.scale_m, rep.scale_source = float(baseline_m), "baseline_m"
         if res.ok and T_rel is not None:
             rep.rot_err_deg = rotation_error_deg(res.R_cam2_from_cam1, T_rel[:3, :3])
             if np.linalg.norm(T_rel[:3, 3]) > 0:

@@ -16,9 +16,9 @@ from quadavoid.errors import OptionsError, OutputExistsError
 
 @pytest.fixture(scope="module")
 def board_images(tmp_path_factory) -> Path:
+    """Six synthetic chessboard views as PNG files."""
     folder = tmp_path_factory.mktemp("boards")
-    for view in synthetic_views(count=6).views:
-        cv2.imwrite(str(folder / view.name), view.gray)
+    assert all(cv2.imwrite(str(folder / v.name), v.gray) for v in synthetic_views(count=6).views)
     return folder
 
 

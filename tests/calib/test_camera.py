@@ -234,3 +234,10 @@ def test_camera_of_non_numbers_is_a_calibration_error():
         Camera(np.array([["fourhundred", 0, 320], [0, 400, 240], [0, 0, 1]]), [], 640, 480)
     with pytest.raises(CalibrationError, match="image width must be a positive integer"):
         Camera(DEMO_CAMERA.K, [], 640.5, 480)
+
+
+def test_camera_without_distortion_round_trips(tmp_path):
+    cam = Camera(DEMO_CAMERA.K, np.zeros(0), 640, 480)
+    save_camera(tmp_path / "c.yaml", cam, force=False)  # an empty 0x1 distortion matrix
+    back = read_camera_yaml(tmp_path / "c.yaml")
+    assert back == cam and back.dist.size == 0

@@ -138,3 +138,39 @@ def test_reconstruct_action_report_files_and_truth(short_demo, tmp_path):
 def test_reconstruct_action_refuses_pairs_outside_the_scene(short_demo):
     with pytest.raises(ReconstructionError, match=r"pairs: \(0, 999\) is not two frames"):
         reconstruct(ReconstructOptions(short_demo, pairs=((0, 999),)))
+
+
+def test_output_folder_is_all_or_nothing(short_demo, tmp_path, monkeypatch):
+    import quadavoid.recon.export as export
+
+    out = tmp_path / "rec"
+    (out / "pairs" / "0002_0003").mkdir(parents=True)
+    (out / "pairs" / "0002_0003" / "points.ply").write_text("stale")
+    calls = []
+    with pytest.raises(OutputExistsError, match="rec already exists"):
+        reconstruct(
+            ReconstructOptions(short_demo, out_dir=out),
+            progress=lambda *a: calls.append(a),
+        )
+    assert calls == []  # refused before any work
+    real = export.write_ply
+
+    def failing(path, *a, **k):
+        if "0001_0002" in str(path):
+            raise KeyboardInterrupt  # as a SIGINT in the write phase
+        return real(path, *a, **k)
+
+    monkeypatch.setattr(export, "write_ply", failing)
+    fresh = tmp_path / "fresh"
+    with pytest.raises(KeyboardInterrupt):
+        reconstruct(ReconstructOptions(short_demo, pairs=((0, 1), (1, 2)), out_dir=fresh))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["rec"]  # nothing half-written
+    monkeypatch.setattr(export, "write_ply", real)
+    rrd = out / "pair.rrd"
+    report = reconstruct(
+        ReconstructOptions(short_demo, pairs=((0, 1),), out_dir=out, rerun_path=rrd, force=True)
+    )
+    assert not (out / "pairs" / "0002_0003").exists()  # the stale folder was replaced whole
+    assert rrd.is_file() and report.rerun == str(rrd)
+    assert report.files["pairs"]["0000_0001"]["points"] == str(out / "pairs/0000_0001/points.ply")
+    assert json.loads((out / "reconstruction.json").read_text())["rerun"] == str(rrd)

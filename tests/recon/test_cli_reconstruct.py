@@ -118,7 +118,7 @@ def test_plain_photo_folder_with_camera_yaml(photo_folder):
     doc = json.loads(result.stdout)
     assert [p["status"] for p in doc["pairs"]] == ["ok", "ok"]
     for p in doc["pairs"]:
-        assert p["scale_source"] == "--baseline" and p["rot_err_deg"] is None
+        assert p["scale_source"] == "baseline_m" and p["rot_err_deg"] is None
         assert np.linalg.norm(p["t_cam2_from_cam1_m"]) == pytest.approx(0.6)
     human = run(folder, "--camera", camera, "--pairs", "all")
     assert human.exit_code == 0 and "3 pairs ok, 0 failed" in human.stdout
@@ -152,18 +152,24 @@ def test_bad_input_is_one_red_line(tmp_path):
         cv2.imwrite(str(folder / f"{k}.png"), rng.integers(0, 255, (60, 80), dtype=np.uint8))
     cam = tmp_path / "cam.yaml"
     write_camera_yaml(cam, camera_from_kitti_calib_like(80, 60))
-    assert_one_line_error(run(folder, "--camera", cam, "--pairs", "0:9"), "not two different")
+    assert_one_line_error(run(folder, "--camera", cam, "--pairs", "0:9"), "is not two frames")
+    assert_one_line_error(run(folder, "--camera", cam, "--pairs", "1:0"), "--pairs each pair")
     assert_one_line_error(run(folder, "--camera", cam, "--pairs", "x"), "--pairs must be")
     assert_one_line_error(run(folder, "--camera", cam, "--attitude", "1,2"), "--attitude")
-    assert_one_line_error(run(folder, "--camera", cam, "--method", "colmap"), "method")
+    assert_one_line_error(run(folder, "--camera", cam, "--method", "colmap"), "--method")
     assert_one_line_error(run(folder, "--camera", cam, "--check", "opencv"), "--check")
-    assert_one_line_error(run(folder, "--camera", cam, "--attitude", "0,0,0"), "both")
+    assert_one_line_error(run(folder, "--camera", cam, "--attitude", "0,0,0"), "go together")
     assert_one_line_error(run(folder, "--camera", cam, "--baseline", "-1"), "--baseline")
-    assert_one_line_error(run(folder, "--camera", cam, "--first-octave", "1"), "first_octave")
-    assert_one_line_error(run(folder, "--camera", cam, "--max-features", "-5"), "max_features")
+    assert_one_line_error(run(folder, "--camera", cam, "--baseline", "nan"), "--baseline")
+    assert_one_line_error(run(folder, "--camera", cam, "--first-octave", "1"), "--first-octave")
+    assert_one_line_error(run(folder, "--camera", cam, "--max-features", "-5"), "--max-features")
     assert_one_line_error(
-        run(folder, "--camera", cam, "--contrast-threshold", "0"), "contrast_threshold"
+        run(folder, "--camera", cam, "--contrast-threshold", "0"), "--contrast-threshold"
     )
+    assert_one_line_error(run(folder, "--camera", cam, "--step", "0"), "--step")
+    assert list(tmp_path.iterdir()) == [folder, cam] or sorted(tmp_path.iterdir()) == sorted(
+        [folder, cam]
+    )  # nothing written
 
 
 @pytest.mark.data
