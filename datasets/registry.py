@@ -131,7 +131,8 @@ REGISTRY: dict[str, DatasetEntry] = {
                 ),
             ),
             subdir="rgbd_dataset_freiburg1_xyz/rgb",
-            notes="no reader for TUM's own pose format yet: loads as an image folder with a camera file",
+            notes="no reader for TUM's own pose format yet: loads as an image folder with a "
+            "camera file",
         ),
     )
 }
