@@ -24,6 +24,7 @@ from quadavoid.calib.synthetic import synthetic_views
 from quadavoid.errors import OptionsError
 from quadavoid.fileio import check_writable
 from quadavoid.progress import ProgressFn, Stage
+from quadavoid.reports import json_ready
 
 
 @dataclass(frozen=True)
@@ -88,7 +89,7 @@ class CalibrateReport:
                 "camera_matrix": self.ground_truth.K.tolist(),
                 "dist_coeffs": self.ground_truth.dist.tolist(),
             }
-        return doc
+        return json_ready(doc)
 
 
 def calibrate(options: CalibrateOptions, progress: ProgressFn | None = None) -> CalibrateReport:

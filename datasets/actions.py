@@ -18,6 +18,7 @@ from quadavoid.datasets.world import builtin_scenes, load_world
 from quadavoid.errors import OptionsError
 from quadavoid.fileio import check_writable
 from quadavoid.progress import ProgressFn, Stage
+from quadavoid.reports import json_ready
 
 
 def _paths(obj: Any, *names: str, optional: tuple[str, ...] = ()) -> None:
@@ -147,7 +148,7 @@ class SceneReport:
         return int(self.summary["frames"])
 
     def to_dict(self) -> dict[str, Any]:
-        return dict(self.summary)
+        return json_ready(self.summary)
 
 
 def import_scene(options: ImportOptions, progress: ProgressFn | None = None) -> SceneReport:

@@ -7,7 +7,6 @@ camera file).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -21,6 +20,7 @@ from quadavoid.progress import ProgressFn, Stage
 from quadavoid.recon.features import FeatureOptions
 from quadavoid.recon.sequence import SequenceReport, frame_pairs, reconstruct_sequence
 from quadavoid.recon.twoview import TwoViewOptions
+from quadavoid.reports import json_ready
 
 CHECKS = ("pycolmap",)  # reference libraries the results can be cross-checked against
 
@@ -201,8 +201,8 @@ def reconstruct(
     doc = report.to_dict()
     tv, fo = options.two_view, options.features
     result = ReconstructReport(
-        pairs=tuple(_finite(doc["pairs"])),
-        summary=_finite(doc["summary"]),
+        pairs=tuple(json_ready(doc["pairs"])),
+        summary=json_ready(doc["summary"]),
         scene={
             "root": str(scene.root),
             "format": scene.format,
@@ -266,14 +266,3 @@ def _empty_folder(path: Path) -> bool:
 
 def _floats(values: tuple[float, ...] | None) -> list[float] | None:
     return None if values is None else [float(v) for v in values]
-
-
-def _finite(obj: Any) -> Any:
-    """Replace NaN/inf (never valid JSON) by None, recursively."""
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_finite(v) for v in obj]
-    return obj
