@@ -23,6 +23,7 @@ from typing import Any
 
 from quadavoid.datasets.layout import atomic_dir, sha256_of
 from quadavoid.datasets.scene import DatasetError
+from quadavoid.errors import OptionsError
 from quadavoid.progress import ProgressFn
 
 
@@ -212,9 +213,10 @@ def fetch(
 
     ``progress`` receives ("downloading NAME", bytes done, bytes total) per archive.
     Returns ``{name, path, format, archives: [{url, sha256, verified}]}``.
-    Raises DatasetError for no direct download, an unrecorded checksum without
-    ``allow_unverified``, a download failure or checksum mismatch, or a broken archive; a
-    failure leaves nothing behind (not even ``data_dir`` if it did not exist).
+    Raises OptionsError (field ``allow_unverified``) for an unrecorded checksum without
+    ``allow_unverified``; DatasetError for no direct download, a download failure or checksum
+    mismatch, or a broken archive. A failure leaves nothing behind (not even ``data_dir`` or
+    its parents if they did not exist).
     """
     import pooch  # imported here: only fetching needs it
     import requests  # pooch's HTTP client
@@ -223,9 +225,10 @@ def fetch(
         raise DatasetError(f"{entry.name} has no direct download: {entry.notes or entry.origin}")
     missing = [a.url for a in entry.archives if not a.sha256]
     if missing and not allow_unverified:
-        raise DatasetError(
-            f"no checksum is recorded for {', '.join(missing)}; set allow_unverified to "
-            "download without verification (the computed SHA-256 is reported)"
+        raise OptionsError(
+            "allow_unverified",
+            f"must be set to download {', '.join(missing)}: no checksum is recorded for it "
+            "(the SHA-256 computed on download is reported, so that it can be recorded)",
         )
     pooch.get_logger().setLevel("WARNING")  # no "Downloading ..." lines on the user's stderr
     root = Path(data_dir)

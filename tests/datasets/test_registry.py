@@ -23,7 +23,7 @@ from quadavoid.datasets import (
     synthesize,
     with_mirror,
 )
-from quadavoid.errors import OutputExistsError
+from quadavoid.errors import OptionsError, OutputExistsError
 
 
 @pytest.fixture(scope="module")
@@ -84,7 +84,7 @@ def test_checksum_mismatch_leaves_nothing(archive, tmp_path):
 
 def test_unrecorded_checksum_needs_consent(archive, tmp_path):
     unknown = replace(archive, archives=(replace(archive.archives[0], sha256=None),))
-    with pytest.raises(DatasetError, match="set allow_unverified to download"):
+    with pytest.raises(OptionsError, match=r"^allow_unverified must be set to download"):
         fetch(unknown, tmp_path)
     assert list(tmp_path.iterdir()) == []
     report = fetch(unknown, tmp_path, allow_unverified=True)
