@@ -40,8 +40,13 @@ class Mutant:
     tests: tuple[str, ...]  # pytest arguments: files, folders or node ids
 
 
+# The most specific tests come first: with -x a killed mutant stops at its first failure.
 SIM = ("tests/sim",)
-AVOID = ("tests/avoidance",)
+AVOID = (
+    "tests/avoidance/test_table2_paper.py",
+    "tests/avoidance/test_fig4_handworked.py",
+    "tests/avoidance",
+)
 FRAMES = (
     "tests/test_frames_handworked.py",
     "tests/test_frames.py",
