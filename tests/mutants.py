@@ -40,11 +40,20 @@ class Mutant:
     tests: tuple[str, ...]  # pytest arguments: files, folders or node ids
 
 
-# The most specific tests come first: with -x a killed mutant stops at its first failure.
-SIM = ("tests/sim",)
+# The most specific tests come first: with -x a killed mutant stops at its first failure. A
+# folder stands for its test files (sorted) that were not named before it; the runner expands
+# it, because pytest would fold a file named before its own folder back into folder order.
+SIM = (
+    "tests/sim/test_physics.py",
+    "tests/sim/test_ivp.py",
+    "tests/sim/test_control.py",
+    "tests/sim/test_batch.py",
+    "tests/sim",
+)
 AVOID = (
     "tests/avoidance/test_table2_paper.py",
     "tests/avoidance/test_fig4_handworked.py",
+    "tests/avoidance/test_zone.py",
     "tests/avoidance",
 )
 FRAMES = (
@@ -54,7 +63,12 @@ FRAMES = (
     "tests/recon",
     "tests/sim",
 )
-RECON = ("tests/recon",)
+RECON = (
+    "tests/recon/test_epipolar.py",
+    "tests/recon/test_pose.py",
+    "tests/recon/test_twoview.py",
+    "tests/recon",
+)
 KERNELS = "sim/kernels.py"
 PARAMS = "sim/params.py"
 MEMBERSHIP = "avoidance/membership.py"
@@ -536,7 +550,8 @@ def run_tests(m: Mutant, tmp: Path, repo: Path, slow: bool, timeout: float) -> t
     data = REPO.parent / "shared" / "datasets"
     if "QUADAVOID_DATA" not in env and data.is_dir():
         env["QUADAVOID_DATA"] = str(data)  # the copy has no ../shared beside it
-    cmd = [sys.executable, "-m", "pytest", *m.tests, "-x", "-q", "-p", "no:cacheprovider"]
+    cmd = [sys.executable, "-m", "pytest", *expand(m.tests, repo), "-x", "-q"]
+    cmd += ["-p", "no:cacheprovider"]
     cmd += ["-n", "0"] if _has_xdist() else []  # one process: -x stops at the first failure
     if slow:
         cmd += ["-m", "slow or not slow"]
@@ -549,6 +564,20 @@ def run_tests(m: Mutant, tmp: Path, repo: Path, slow: bool, timeout: float) -> t
     lines = (proc.stdout + proc.stderr).strip().splitlines()
     failed = [ln for ln in lines if ln.startswith(("FAILED", "ERROR"))]
     return proc.returncode, (failed[0] if failed else (lines[-1] if lines else ""))
+
+
+def expand(tests: tuple[str, ...], repo: Path) -> list[str]:
+    """Test arguments in the order given, each folder replaced by its test files not yet named
+    (a missing path stays as it is, so pytest reports it)."""
+    out: list[str] = []
+    for arg in tests:
+        path = repo / arg
+        if path.is_dir():
+            files = sorted(p.relative_to(repo).as_posix() for p in path.rglob("test_*.py"))
+            out += [f for f in files if f not in out]
+        elif arg not in out:
+            out.append(arg)
+    return out
 
 
 def _has_xdist() -> bool:
