@@ -605,6 +605,12 @@ def main(argv: list[str] | None = None) -> int:
         help="first run each test selection on the unmutated copy",
     )
     parser.add_argument("--keep", action="store_true", help="keep the temporary copies")
+    parser.add_argument(
+        "--tests",
+        nargs="+",
+        metavar="PATH",
+        help="run these tests for every selected mutant instead of its own",
+    )
     parser.add_argument("--timeout", type=float, default=1800.0, help="per mutant, seconds")
     args = parser.parse_args(argv)
 
@@ -613,6 +619,8 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:
         parser.error(f"unknown mutant(s) {', '.join(unknown)}; --list shows the names")
     selected = [known[n] for n in args.only] if args.only else list(MUTANTS)
+    if args.tests:
+        selected = [Mutant(m.name, m.what, m.edits, tuple(args.tests)) for m in selected]
 
     if args.list:
         for m in selected:
