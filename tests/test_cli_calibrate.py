@@ -36,6 +36,7 @@ def assert_one_line_error(result, fragment: str):
     assert lines[0].startswith("error:") and fragment in lines[0], lines[0]
 
 
+@pytest.mark.slow
 def test_demo_json_report_and_yaml(tmp_path):
     out = tmp_path / "camera.yaml"
     result = run("calibrate", "--demo", "--out", str(out), "--json")

@@ -42,6 +42,7 @@ def test_rules_table_prints_if_then():
     assert len(rules["right"]) == len(rules["left"]) == 18
 
 
+@pytest.mark.slow
 def test_plot_and_surface_write_files_and_respect_force(tmp_path):
     out = tmp_path / "figs"
     csv = tmp_path / "surface.csv"

@@ -52,6 +52,7 @@ def _random_inputs(n: int, seed: int):
 # ---------------------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("turn", ["right", "left"])
 def test_engines_agree_on_random_inputs(ours, ref, turn):
     # 10⁵ random inputs through our batched engine; the reference (scikit-fuzzy's array path,

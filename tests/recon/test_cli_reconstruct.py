@@ -41,6 +41,7 @@ def photo_folder(dataset, tmp_path) -> tuple[Path, Path]:
     return folder, tmp_path / "camera.yaml"
 
 
+@pytest.mark.slow
 @pytest.mark.data
 def test_kitti_pair_json_and_all_outputs(dataset, tmp_path):
     out, rrd = tmp_path / "rec", tmp_path / "rec" / "pair.rrd"

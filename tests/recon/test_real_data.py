@@ -86,6 +86,7 @@ def _p90(e, key):
     return float(np.percentile(e[key], 90))
 
 
+@pytest.mark.slow
 def test_kitti_subset_beats_opencv_and_pycolmap(dataset):
     errs = _evaluate(dataset(KITTI), range(0, 59, 3))  # 20 pairs
     ours, cv, pc = errs["refined"], errs["opencv"], errs["pycolmap"]
@@ -99,6 +100,7 @@ def test_kitti_subset_beats_opencv_and_pycolmap(dataset):
         assert _p90(ours, "trans") < _p90(ref, "trans")
 
 
+@pytest.mark.slow
 def test_kitti_first_octave_0_all_pairs_meets_the_bars(dataset):
     # SIFT from the full-resolution octave (~4× faster, the benchmark's speed setting): on
     # 1226×370 street frames it keeps the accuracy bars, still ahead of both references
@@ -114,6 +116,7 @@ def test_kitti_first_octave_0_all_pairs_meets_the_bars(dataset):
         assert _med(ours, "trans") < _med(ref, "trans")
 
 
+@pytest.mark.slow
 def test_temple_subset_beats_opencv_and_pycolmap(dataset):
     errs = _evaluate(dataset(TEMPLE), range(0, 46, 3))  # 16 pairs
     ours, cv, pc = errs["refined"], errs["opencv"], errs["pycolmap"]

@@ -17,6 +17,7 @@ def rendered(tmp_path_factory):
     return datasets.load_scene(folder)
 
 
+@pytest.mark.slow
 def test_rendered_demo_scene_pose_and_depth(rendered):
     sc = rendered
     pairs = [(i, i + 1) for i in range(0, len(sc) - 1, 3)]  # 13 pairs along the path

@@ -47,12 +47,14 @@ def small():
     return run_campaign(12, seed=1, vision="points", workers=2)
 
 
+@pytest.mark.slow
 def test_results_do_not_depend_on_the_worker_count(small):
     serial = run_campaign(3, seed=1, vision="points", workers=1)
     strip = [{k: v for k, v in r.items() if k != "wall_s"} for r in serial.rows]
     assert strip == [{k: v for k, v in r.items() if k != "wall_s"} for r in small.rows[:9]]
 
 
+@pytest.mark.slow
 def test_small_campaign_meets_the_scaled_bars(small):
     c = small.summary["controllers"]
     # The 200-scene bars (benchmarks/bench_fly.py) are ≥ 97 % success, ≤ 1 % collisions; on 12

@@ -16,6 +16,7 @@ from quadavoid.sim.real import real_world
 pytestmark = pytest.mark.data
 
 
+@pytest.mark.slow
 def test_middlebury_temple_is_avoided(dataset):
     # templeRing's cameras are 3 cm apart around a 15 cm temple: --baseline 2 m scales the
     # cloud up to a 10 m obstacle, which the straight line to the goal runs into.
@@ -28,6 +29,7 @@ def test_middlebury_temple_is_avoided(dataset):
     assert "reconstructed cloud" in s["collision_model"]
 
 
+@pytest.mark.slow
 def test_kitti_pair_is_flown_without_collision(dataset):
     world = real_world(dataset("kitti_odometry_07_frames0000-0059"), "30:32")
     # Metric scale from KITTI's poses: 0.66 m between the two frames.
@@ -61,6 +63,7 @@ def test_real_scene_errors(dataset, tmp_path):
     assert result.exit_code == 2 and "I:J" in result.stderr and not out.exists()
 
 
+@pytest.mark.slow
 def test_fly_cli_on_a_real_scene(dataset, tmp_path):
     result = CliRunner().invoke(
         app,
