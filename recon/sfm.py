@@ -27,6 +27,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -35,6 +36,8 @@ from quadavoid.errors import OptionsError
 from quadavoid.recon.errors import ReconstructionError
 from quadavoid.recon.features import FeatureOptions, Features, MatchOptions, extract_features
 from quadavoid.recon.multiview import max_triangulation_angle, triangulate_multiview
+from quadavoid.recon.sequence_io import check_outputs, write_sequence_outputs
+from quadavoid.recon.sequence_metrics import trajectory_metrics
 from quadavoid.recon.tracks import Tracks, VerifyOptions, build_tracks, match_sequence
 from quadavoid.recon.twoview import TwoViewOptions, TwoViewResult, estimate_two_view
 
@@ -64,8 +67,17 @@ class SequenceOptions:
     global_ba_max_iterations: int = 100
     refine_intrinsics: bool = False  # global BA also refines focal length and distortion
     baseline_m: float | None = None  # metric distance between the initial pair's cameras
-    num_threads: int = 1  # bundle adjustment threads
+    num_threads: int = 1  # bundle adjustment threads (and pycolmap's, when checked)
     seed: int = 0  # every RANSAC draws from streams derived from this seed
+    # Eq. 6: the body's attitude (φ, θ, ψ) rad and position (m) at the first registered frame;
+    # with both, points_base.ply is written.
+    attitude_rad: tuple[float, float, float] | None = None
+    position_m: tuple[float, float, float] | None = None
+    check_pycolmap: bool = False  # also run pycolmap's incremental mapper and score it
+    rpe_delta_frames: int = 10  # RPE over frame pairs this far apart
+    out_dir: Path | None = None  # where to write the outputs (none written when None)
+    rerun: bool = False  # also write out_dir/sequence.rrd
+    force: bool = False  # replace existing outputs
 
     def __post_init__(self) -> None:
         if self.overlap < 1:
@@ -96,6 +108,16 @@ class SequenceOptions:
             raise OptionsError("baseline_m", f"must be > 0, got {self.baseline_m}")
         if self.num_threads < 1:
             raise OptionsError("num_threads", f"must be >= 1, got {self.num_threads}")
+        if self.rpe_delta_frames < 1:
+            raise OptionsError("rpe_delta_frames", f"must be >= 1, got {self.rpe_delta_frames}")
+        for name in ("attitude_rad", "position_m"):
+            v = getattr(self, name)
+            if v is not None and (len(v) != 3 or not np.all(np.isfinite(np.asarray(v, float)))):
+                raise OptionsError(name, f"must be three finite numbers, got {v}")
+        if (self.attitude_rad is None) != (self.position_m is None):
+            raise OptionsError("attitude_rad", "and position_m must be given together")
+        if self.rerun and self.out_dir is None:
+            raise OptionsError("rerun", "needs out_dir to write the recording to")
 
 
 @dataclass
@@ -761,6 +783,8 @@ def reconstruct_sequence_model(
     n = len(scene)
     if n < 2:
         raise ReconstructionError(f"a sequence needs at least 2 frames, the scene has {n}")
+    if opt.out_dir is not None:
+        check_outputs(opt.out_dir, force=opt.force)  # before any work
     wall0 = time.perf_counter()
     times: dict[str, float] = {}
     tic = time.perf_counter()
@@ -841,7 +865,7 @@ def reconstruct_sequence_model(
     times["mapping"] -= times["bundle_adjustment"]
     ts = getattr(scene, "timestamps", None)
     timestamps = np.arange(n, dtype=np.float64) if ts is None else np.asarray(ts, np.float64)
-    return SequenceModelReport(
+    report = SequenceModelReport(
         frames=n,
         segments=segments,
         frame_status=status,
@@ -850,3 +874,57 @@ def reconstruct_sequence_model(
         time_s=times,
         timestamps=timestamps,
     )
+    gt = scene.poses
+    main = report.main
+    if gt is not None and main is not None:
+        report.metrics = trajectory_metrics(
+            main.T_world_from_cam, gt[main.frames], opt.rpe_delta_frames
+        )
+    if opt.check_pycolmap:
+        report.pycolmap = _pycolmap_check(scene, cam, opt, gt, progress)
+    if opt.out_dir is not None:
+        write_sequence_outputs(
+            opt.out_dir,
+            report,
+            attitude_rad=opt.attitude_rad,
+            position_m=opt.position_m,
+            rerun=opt.rerun,
+            camera=cam,
+            image_bgr=scene.image_bgr,
+            force=opt.force,
+        )
+    return report
+
+
+def _pycolmap_check(
+    scene: Any, camera: Any, opt: SequenceOptions, gt: np.ndarray | None, progress: Any
+) -> dict[str, Any]:
+    """pycolmap's incremental mapper on the same images, scored the same way."""
+    from quadavoid.recon.colmap_mapper import run_incremental_mapper
+
+    if progress is not None:
+        progress("pycolmap", 0, 1)
+    run = run_incremental_mapper(
+        [f.path for f in scene.frames],
+        camera,
+        first_octave=opt.features.first_octave,
+        overlap=opt.overlap,
+        num_threads=opt.num_threads,
+        seed=opt.seed,
+    )
+    if progress is not None:
+        progress("pycolmap", 1, 1)
+    out: dict[str, Any] = {
+        "registered": len(run.T_world_from_cam),
+        "models": run.num_models,
+        "points": run.num_points,
+        "mean_track_length": run.mean_track_length,
+        "reprojection_rms_px": run.reprojection_rms_px,
+        "wall_s": run.wall_s,
+        "time_s": dict(run.time_s),
+    }
+    if gt is not None and len(run.T_world_from_cam) >= 3:
+        frames = sorted(run.T_world_from_cam)
+        T = np.stack([run.T_world_from_cam[f] for f in frames])
+        out.update(trajectory_metrics(T, gt[frames], opt.rpe_delta_frames))
+    return out

@@ -1,0 +1,80 @@
+"""Sequence model against pycolmap's incremental mapper on the KITTI chunk, in the same run.
+
+    OPENBLAS_NUM_THREADS=1 python benchmarks/bench_sequence.py [--data DIR] [--out DIR]
+
+Both run on one thread (BLAS, OpenCV and pycolmap), on the same images and the same fixed
+PINHOLE camera; pycolmap's SIFT starts at our first octave and matches sequentially with the
+same overlap. The last line printed is one JSON object: ``ate_rmse_m``, ``pycolmap_ate_rmse_m``,
+``wall_s``, ``pycolmap_wall_s``, ``ate_ratio`` (ours / pycolmap's), ``speed_ratio`` (our wall
+time / pycolmap's) and the rest of both reports. The machine's load average is recorded: the
+ratios, measured in the same run, are what compare.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+REPO = Path(__file__).resolve().parents[1]
+DEFAULT_DATA = REPO.parent / "shared" / "datasets"
+CHUNK = "kitti_odometry_07_frames0000-0059"
+
+
+def main() -> None:
+    import cv2
+
+    cv2.setNumThreads(1)
+    from quadavoid.datasets import load_scene
+    from quadavoid.recon.sfm import SequenceOptions, reconstruct_sequence_model
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument(
+        "--data", type=Path, default=Path(os.environ.get("QUADAVOID_DATA", DEFAULT_DATA))
+    )
+    ap.add_argument("--scene", default=CHUNK)
+    ap.add_argument("--out", type=Path, default=None, help="also write the outputs here")
+    args = ap.parse_args()
+    scene = load_scene(args.data / args.scene)
+    load_before = os.getloadavg()
+    with tempfile.TemporaryDirectory() as tmp:
+        out = args.out or Path(tmp) / "out"
+        opt = SequenceOptions(check_pycolmap=True, out_dir=out, force=True, num_threads=1)
+        rep = reconstruct_sequence_model(scene, options=opt)
+        doc = rep.to_dict()
+    pc = doc.get("pycolmap", {})
+    result = {
+        "scene": args.scene,
+        "frames": doc["frames"],
+        "registered": doc["registered"],
+        "segments": len(doc["segments"]),
+        "ate_rmse_m": doc.get("ate_rmse_m"),
+        "ate_rmse_m_metric": doc.get("ate_rmse_m_metric"),
+        "scale_drift_pct": doc.get("scale_drift_pct"),
+        "rpe_trans_pct": doc.get("rpe_trans_pct"),
+        "wall_s": doc["wall_s"],
+        "time_s": doc["time_s"],
+        "points": doc["points"],
+        "pycolmap_registered": pc.get("registered"),
+        "pycolmap_ate_rmse_m": pc.get("ate_rmse_m"),
+        "pycolmap_scale_drift_pct": pc.get("scale_drift_pct"),
+        "pycolmap_wall_s": pc.get("wall_s"),
+        "pycolmap_time_s": pc.get("time_s"),
+        "pycolmap_points": pc.get("points"),
+        "load_average_before": list(load_before),
+        "load_average_after": list(os.getloadavg()),
+    }
+    if result["ate_rmse_m"] is not None and pc.get("ate_rmse_m"):
+        result["ate_ratio"] = result["ate_rmse_m"] / pc["ate_rmse_m"]
+    result["speed_ratio"] = doc["wall_s"] / pc["wall_s"] if pc.get("wall_s") else None
+    print(json.dumps(result), flush=True)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

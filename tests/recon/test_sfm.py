@@ -1,0 +1,169 @@
+"""The sequence model on a rendered corridor with exact poses (datasets.synthesize), and its
+options and outputs."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from quadavoid.errors import OptionsError, OutputExistsError
+from quadavoid.recon.sfm import SequenceOptions, reconstruct_sequence_model
+from quadavoid.recon.trajectory_io import read_tum, write_tum
+
+
+@pytest.fixture(scope="module")
+def corridor(tmp_path_factory):
+    datasets = pytest.importorskip("quadavoid.datasets")
+    folder = tmp_path_factory.mktemp("render") / "empty"
+    datasets.synthesize(datasets.load_world("empty"), folder, frames=16)
+    return datasets.load_scene(folder)
+
+
+@pytest.fixture(scope="module")
+def model(corridor, tmp_path_factory):
+    out = tmp_path_factory.mktemp("seq") / "out"
+    opt = SequenceOptions(
+        out_dir=out, rerun=True, attitude_rad=(0.0, 0.0, 0.0), position_m=(0.0, 0.0, 3.0)
+    )
+    return reconstruct_sequence_model(corridor, options=opt), out
+
+
+@pytest.mark.slow
+def test_rendered_corridor_is_one_metric_model(corridor, model):
+    rep, _ = model
+    assert rep.registered == len(corridor) and len(rep.segments) == 1
+    m = rep.metrics
+    path = m["path_length_m"]  # 22.6 m in 15 steps
+    # exact poses: the trajectory is right to a few millimetres, in metres (scale from the
+    # first pair's true baseline only), and the scale does not drift
+    assert m["ate_rmse_m"] < 2e-3 * path
+    assert m["ate_rmse_m_metric"] < 3e-3 * path
+    assert abs(m["scale_drift_pct"]) < 1.0
+    assert m["rot_err_deg"]["median"] < 0.1
+    assert rep.main.reprojection_rms_px < 1.0
+
+
+@pytest.mark.slow
+def test_points_lie_on_the_true_surfaces(corridor, model):
+    """Each point's depth in the first camera against the rendered depth map there."""
+    rep, _ = model
+    seg = rep.main
+    f0 = seg.frames[0]
+    assert f0 == 0
+    depth = corridor.depth(0)
+    X = seg.points[seg.points[:, 2] > 0]
+    uv = corridor.camera.project(X)
+    inside = (uv[:, 0] >= 0) & (uv[:, 0] < 639) & (uv[:, 1] >= 0) & (uv[:, 1] < 479)
+    X, uv = X[inside], uv[inside]
+    z_true = depth[np.rint(uv[:, 1]).astype(int), np.rint(uv[:, 0]).astype(int)]
+    visible = np.isfinite(z_true) & (np.abs(X[:, 2] - z_true) < 0.5 * z_true)  # not occluded
+    assert visible.sum() > 100
+    rel = np.abs(X[visible, 2] - z_true[visible]) / z_true[visible]
+    assert np.median(rel) < 0.01
+
+
+@pytest.mark.slow
+def test_outputs_open_in_their_libraries(corridor, model):
+    pycolmap = pytest.importorskip("pycolmap")
+    rep, out = model
+    rec = pycolmap.Reconstruction(str(out / "sparse"))
+    assert rec.num_reg_images() == rep.registered
+    assert rec.num_points3D() == len(rep.main.points)
+    assert (out / "sparse" / "images.bin").is_file() and (out / "sparse" / "images.txt").is_file()
+    # COLMAP's own reprojection error of the written model, in COLMAP's pixel convention
+    rec.update_point_3d_errors()
+    assert rec.compute_mean_reprojection_error() < 1.0
+    # the COLMAP poses are the trajectory's
+    _, T = read_tum(out / "trajectory.tum")
+    for k, img in enumerate(sorted(rec.images.values(), key=lambda i: i.image_id)):
+        C = img.projection_center()
+        assert np.allclose(C, T[k, :3, 3], atol=1e-6)
+    doc = json.loads((out / "sequence.json").read_text())
+    for key in (
+        "frames",
+        "registered",
+        "segments",
+        "points",
+        "mean_track_length",
+        "reprojection_rms_px",
+        "wall_s",
+        "time_s",
+        "ate_rmse_m",
+        "ate_rmse_m_metric",
+        "rpe_trans_pct",
+        "rpe_rot_deg_per_m",
+        "scale_drift_pct",
+    ):
+        assert key in doc, key
+    o3d = pytest.importorskip("open3d")
+    pcd = o3d.io.read_point_cloud(str(out / "points.ply"))
+    assert len(pcd.points) == len(rep.main.points) and pcd.has_colors()
+    base = o3d.io.read_point_cloud(str(out / "points_base.ply"))
+    # Eq. 6 with a level body at (0, 0, 3): the corridor's floor (z = 0) and ceiling (z = 7)
+    # bound the points in the base frame
+    z = np.asarray(base.points)[:, 2]
+    assert np.percentile(z, 2) > -0.3 and np.percentile(z, 98) < 7.3
+    assert (out / "sequence.rrd").stat().st_size > 0
+
+
+@pytest.mark.slow
+def test_evo_ape_reproduces_ate(corridor, model, tmp_path):
+    """evo_ape (Sim3 alignment, -as) on trajectory.tum against the truth in TUM form."""
+    evo_ape = shutil.which("evo_ape") or str(Path(__import__("sys").executable).parent / "evo_ape")
+    if not Path(evo_ape).exists():
+        pytest.skip("evo_ape is not installed")
+    rep, out = model
+    gt = tmp_path / "gt.tum"
+    write_tum(gt, rep.timestamps, corridor.poses, force=False)
+    res = subprocess.run(
+        [
+            evo_ape,
+            "tum",
+            str(gt),
+            str(out / "trajectory.tum"),
+            "-as",
+            "--save_results",
+            str(tmp_path / "ape.zip"),
+            "--no_warnings",
+        ],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    rmse = _evo_rmse(tmp_path / "ape.zip", res.stdout)
+    assert abs(rmse - rep.metrics["ate_rmse_m"]) < 1e-3
+
+
+def _evo_rmse(zip_path: Path, stdout: str) -> float:
+    import zipfile
+
+    with zipfile.ZipFile(zip_path) as z:
+        stats = json.loads(z.read("stats.json"))
+    return float(stats["rmse"])
+
+
+def test_existing_outputs_are_kept_without_force(corridor, tmp_path):
+    (tmp_path / "sequence.json").write_text("{}")
+    with pytest.raises(OutputExistsError):
+        reconstruct_sequence_model(corridor, options=SequenceOptions(out_dir=tmp_path))
+
+
+@pytest.mark.parametrize(
+    ("kw", "field"),
+    [
+        ({"overlap": 0}, "overlap"),
+        ({"baseline_m": -1.0}, "baseline_m"),
+        ({"max_reproj_error_px": 0.0}, "max_reproj_error_px"),
+        ({"attitude_rad": (0.0, 0.0, 0.0)}, "attitude_rad"),
+        ({"rerun": True}, "rerun"),
+    ],
+)
+def test_options_name_the_field(kw, field):
+    with pytest.raises(OptionsError) as exc:
+        SequenceOptions(**kw)
+    assert exc.value.field == field
