@@ -38,7 +38,13 @@ from quadavoid.recon.features import FeatureOptions, Features, MatchOptions, ext
 from quadavoid.recon.multiview import max_triangulation_angle, triangulate_multiview
 from quadavoid.recon.sequence_io import check_outputs, write_sequence_outputs
 from quadavoid.recon.sequence_metrics import trajectory_metrics
-from quadavoid.recon.tracks import Tracks, VerifyOptions, build_tracks, match_sequence
+from quadavoid.recon.tracks import (
+    Tracks,
+    VerifyOptions,
+    build_tracks,
+    match_sequence,
+    match_weak_frames,
+)
 from quadavoid.recon.twoview import TwoViewOptions, TwoViewResult, estimate_two_view
 
 Progress = Callable[[str, int, int], None]
@@ -350,7 +356,7 @@ class _SegmentMapper:
         for i in range(self.start, min(self.start + opt.init_search_frames, n - 1)):
             for j in range(i + 1, min(i + opt.overlap, n - 1) + 1):
                 m = ctx.matches.get((i, j))
-                if m is None:
+                if m is None or ctx.taken[i] or ctx.taken[j]:
                     continue
                 f1, f2 = ctx.features[i], ctx.features[j]
                 res = estimate_two_view(
@@ -396,13 +402,15 @@ class _SegmentMapper:
         return kp, tr[kp]
 
     def next_candidate(self) -> int | None:
+        """The free frame that sees most of the map (frames within the overlap of the last
+        registered one are candidates even without 2D–3D matches: the two-view fallback)."""
         reach = max(self.order) + self.ctx.options.overlap
         best, best_n = None, -1
-        for f in range(self.start, min(reach, self.ctx.num_frames - 1) + 1):
-            if self.registered[f] or f in self.failed:
+        for f in range(self.ctx.num_frames):
+            if self.registered[f] or f in self.failed or self.ctx.taken[f]:
                 continue
             nc = len(self._correspondences(f)[0])
-            if nc > best_n:
+            if (nc > 0 or self.start <= f <= reach) and nc > best_n:
                 best, best_n = f, nc
         return best
 
@@ -721,8 +729,10 @@ class _Context:
     image_bgr: Callable[[int], np.ndarray | None]
     offsets: np.ndarray = field(init=False)
     und_flat: np.ndarray = field(init=False)
+    taken: np.ndarray = field(init=False)  # (N,) registered in an earlier segment
 
     def __post_init__(self) -> None:
+        self.taken = np.zeros(len(self.features), bool)
         self.offsets = np.concatenate([[0], np.cumsum([len(f) for f in self.features])])
         self.und_flat = (
             np.concatenate(self.undistorted) if self.undistorted else np.zeros((0, 2))
@@ -803,6 +813,18 @@ def reconstruct_sequence_model(
     und = [cam.undistort_pixels(f.keypoints) for f in feats]
     lap("features")
     matches = match_sequence(feats, und, opt.overlap, opt.matching, opt.verify, progress)
+    matches.update(
+        match_weak_frames(
+            feats,
+            und,
+            matches,
+            opt.overlap,
+            opt.min_pnp_inliers,
+            opt.matching,
+            opt.verify,
+            progress,
+        )
+    )
     lap("matching")
     tracks = build_tracks([len(f) for f in feats], matches)
     lap("tracks")
@@ -810,21 +832,25 @@ def reconstruct_sequence_model(
     ctx = _Context(list(scene.names), cam, feats, und, matches, tracks, opt, poses, scene.image_bgr)
     status = [FrameStatus(i, ctx.names[i]) for i in range(n)]
     segments: list[Segment] = []
-    start = 0
+    reasons: dict[int, str] = {}
+    tried: set[int] = set()
     reg_count = 0
     times["mapping"] = 0.0
     times["bundle_adjustment"] = 0.0
-    while start < n - 1:
+    while True:
+        free = [f for f in range(n - 1) if not ctx.taken[f] and f not in tried]
+        if not free:
+            break
+        start = free[0]
+        tried.add(start)
         mapper = _SegmentMapper(len(segments), start, ctx)
         why = mapper.initialize()
         if why:
-            status[start].reason = f"no initial pair from frame {start}: {why}"
-            start += 1
+            reasons.setdefault(start, f"no initial pair from frame {start}: {why}")
             continue
         reg_count += 2
         if progress is not None:
             progress("register", reg_count, n)
-        end_reason = "end of sequence"
         while True:
             f = mapper.next_candidate()
             if f is None:
@@ -843,24 +869,25 @@ def reconstruct_sequence_model(
         t_ba = time.perf_counter()
         mapper.global_ba()
         times["bundle_adjustment"] += time.perf_counter() - t_ba
-        last = max(mapper.order)
-        if last + 1 < n:
-            nxt = last + 1
-            end_reason = f"frame {nxt} could not be registered: " + mapper.failed.get(
-                nxt, "no 2D–3D correspondences"
-            )
+        reasons.update(mapper.failed)
+        left = [f for f in range(n) if not ctx.taken[f] and not mapper.registered[f]]
+        if not left:
+            end_reason = "every frame is registered"
+        else:
+            f = left[0]
+            why = mapper.failed.get(f, "it shares no track or verified match with the model")
+            end_reason = f"{len(left)} frames not in this segment; first, frame {f}: {why}"
         seg = mapper.result(end_reason)
         for f in seg.frames:
             status[f].segment = seg.index
             status[f].method, status[f].inliers = mapper.status[f]
-        for f, why in mapper.failed.items():
-            if not mapper.registered[f]:
-                status[f].reason = why
+            ctx.taken[f] = True
         segments.append(seg)
-        start = last + 1
-    for s in status:
-        if s.segment is None and not s.reason:
-            s.reason = "left after the last segment (a single frame cannot start one)"
+    for s_ in status:
+        if s_.segment is None:
+            s_.reason = reasons.get(
+                s_.index, "no segment could start from it (it is the last free frame)"
+            )
     lap("mapping")
     times["mapping"] -= times["bundle_adjustment"]
     ts = getattr(scene, "timestamps", None)

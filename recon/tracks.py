@@ -106,6 +106,58 @@ def match_sequence(
     return out
 
 
+def match_weak_frames(
+    features: list[Features],
+    undistorted: list[np.ndarray],
+    matches: dict[tuple[int, int], np.ndarray],
+    overlap: int,
+    min_support: int,
+    match_options: MatchOptions | None = None,
+    verify_options: VerifyOptions | None = None,
+    progress: Progress | None = None,
+) -> dict[tuple[int, int], np.ndarray]:
+    """Verified matches of weakly connected frames to frames outside their window.
+
+    Where the sequence jumps between frames f − 1 and f (a cut, a gap, images out of order
+    around a ring) the verified matches of f to its ``overlap`` predecessors, or of f − 1 to
+    its successors, number fewer than ``min_support``. Both ends of such a jump are matched
+    against every frame outside their window and keep their ``overlap`` best verified pairs,
+    so that the tracks can bridge the jump (COLMAP's loop detection plays this part, with a
+    vocabulary tree instead of brute force). A smooth sequence has no jump and pays nothing.
+    """
+    vo = verify_options or VerifyOptions()
+    n = len(features)
+    pred = np.zeros(n, np.int64)  # verified matches to the frames before, within the window
+    succ = np.zeros(n, np.int64)  # ... and to the frames after
+    for (i, j), m in matches.items():
+        pred[j] += len(m)
+        succ[i] += len(m)
+    weak = sorted(
+        {f for f in range(1, n) if pred[f] < min_support}
+        | {f for f in range(n - 1) if succ[f] < min_support}
+    )
+    out: dict[tuple[int, int], np.ndarray] = {}
+    for k, f in enumerate(weak):
+        found = []
+        for g in range(n):
+            key = (min(f, g), max(f, g))
+            if abs(g - f) <= overlap or key in matches or key in out:
+                continue
+            i, j = key
+            raw = match_features(features[i], features[j], match_options)
+            ver = verify_matches(
+                undistorted[i], undistorted[j], raw, vo, np.random.default_rng([vo.seed, i, j])
+            )
+            if len(ver):
+                found.append((len(ver), key, ver))
+        found.sort(key=lambda x: -x[0])
+        for _, key, ver in found[:overlap]:
+            out[key] = ver
+        if progress is not None:
+            progress("match weak frames", k + 1, len(weak))
+    return out
+
+
 def union_find(num_nodes: int, edges: np.ndarray) -> np.ndarray:
     """Connected components of a graph by vectorized union-find: (num_nodes,) root labels.
 

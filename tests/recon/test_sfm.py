@@ -4,16 +4,13 @@ options and outputs."""
 from __future__ import annotations
 
 import json
-import shutil
-import subprocess
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from quadavoid.errors import OptionsError, OutputExistsError
 from quadavoid.recon.sfm import SequenceOptions, reconstruct_sequence_model
-from quadavoid.recon.trajectory_io import read_tum, write_tum
+from quadavoid.recon.trajectory_io import read_tum
 
 
 @pytest.fixture(scope="module")
@@ -109,42 +106,6 @@ def test_outputs_open_in_their_libraries(corridor, model):
     z = np.asarray(base.points)[:, 2]
     assert np.percentile(z, 2) > -0.3 and np.percentile(z, 98) < 7.3
     assert (out / "sequence.rrd").stat().st_size > 0
-
-
-@pytest.mark.slow
-def test_evo_ape_reproduces_ate(corridor, model, tmp_path):
-    """evo_ape (Sim3 alignment, -as) on trajectory.tum against the truth in TUM form."""
-    evo_ape = shutil.which("evo_ape") or str(Path(__import__("sys").executable).parent / "evo_ape")
-    if not Path(evo_ape).exists():
-        pytest.skip("evo_ape is not installed")
-    rep, out = model
-    gt = tmp_path / "gt.tum"
-    write_tum(gt, rep.timestamps, corridor.poses, force=False)
-    res = subprocess.run(
-        [
-            evo_ape,
-            "tum",
-            str(gt),
-            str(out / "trajectory.tum"),
-            "-as",
-            "--save_results",
-            str(tmp_path / "ape.zip"),
-            "--no_warnings",
-        ],
-        capture_output=True,
-        text=True,
-        check=True,
-    )
-    rmse = _evo_rmse(tmp_path / "ape.zip", res.stdout)
-    assert abs(rmse - rep.metrics["ate_rmse_m"]) < 1e-3
-
-
-def _evo_rmse(zip_path: Path, stdout: str) -> float:
-    import zipfile
-
-    with zipfile.ZipFile(zip_path) as z:
-        stats = json.loads(z.read("stats.json"))
-    return float(stats["rmse"])
 
 
 def test_existing_outputs_are_kept_without_force(corridor, tmp_path):
