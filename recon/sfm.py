@@ -55,9 +55,10 @@ class SequenceOptions:
     """Options of :func:`reconstruct_sequence_model`; pixels, degrees, metres."""
 
     overlap: int = 5  # match each frame with its next `overlap` frames
-    # SIFT from the image's own resolution (COLMAP's first_octave 0): a sequence sees each
-    # point in many frames, so the 4× cheaper pyramid is the better trade than octave −1.
-    features: FeatureOptions = field(default_factory=lambda: FeatureOptions(first_octave=0))
+    # SIFT from the image doubled (first octave −1, Lowe's, OpenCV's and COLMAP's default):
+    # on small images octave 0 leaves too few keypoints to bridge wide baselines (measured on
+    # templeRing: rotation error median 0.45° at octave 0, 0.12° at −1).
+    features: FeatureOptions = field(default_factory=FeatureOptions)
     matching: MatchOptions = field(default_factory=MatchOptions)
     verify: VerifyOptions = field(default_factory=VerifyOptions)
     two_view: TwoViewOptions = field(default_factory=lambda: TwoViewOptions(method="refined"))
@@ -483,7 +484,13 @@ class _SegmentMapper:
 
     # -- after a registration ------------------------------------------------------------
     def extend(self, f: int) -> None:
-        """Link f's keypoints to existing points and triangulate the tracks it completes."""
+        """Link f's keypoints to existing points and triangulate the tracks it completes.
+
+        An observation that disagrees with its point by more than the threshold is often the
+        point's fault, not the observation's: a point first triangulated from two close views
+        is uncertain in depth. Such tracks are triangulated again over all their registered
+        views; the new point replaces the old one when it agrees with more views.
+        """
         opt = self.ctx.options
         kp, tids = self._correspondences(f)
         if len(kp):
@@ -493,21 +500,20 @@ class _SegmentMapper:
             for k, tid in zip(kp[good].tolist(), tids[good].tolist(), strict=True):
                 self.rec.add_observation(int(self.pid_of_track[tid]), te(f + 1, k))
                 self.linked[f][k] = True
+            self._retriangulate(tids[~good])
         self.triangulate(f)
 
-    def triangulate(self, f: int) -> int:
-        """N-view triangulation of the tracks seen in f with no point yet; returns the count."""
+    def _solve_tracks(self, tids: np.ndarray) -> tuple[np.ndarray, ...]:
+        """N-view triangulation of tracks over their registered views, views that disagree
+        dropped once; returns (tids, X, frames, kps, mask, ok, views) for the tracks with
+        ≥ 2 registered views (``views``: all of them, ``mask``: those that agree)."""
         ctx, opt = self.ctx, self.ctx.options
-        tr = ctx.tracks.track_of[f]
-        tids = np.unique(tr[tr >= 0])
-        tids = tids[self.pid_of_track[tids] < 0]
-        if not len(tids):
-            return 0
         frames, kps, mask = ctx.gather(tids, self.registered)
         keep = mask.sum(1) >= 2
         tids, frames, kps, mask = tids[keep], frames[keep], kps[keep], mask[keep]
+        views = mask.copy()
         if not len(tids):
-            return 0
+            return tids, np.zeros((0, 3)), frames, kps, mask, np.zeros(0, bool), views
         K = ctx.camera.K
         Rt = np.concatenate([self.R, self.t[:, :, None]], axis=2)  # (F, 3, 4)
         M = K @ Rt[frames]  # (P, V, 3, 4)
@@ -523,6 +529,46 @@ class _SegmentMapper:
         centres = -np.einsum("fji,fj->fi", self.R, self.t)[frames]  # (P, V, 3)
         angle = np.degrees(max_triangulation_angle(centres, np.nan_to_num(X), mask))
         ok &= angle >= opt.min_tri_angle_deg
+        return tids, X, frames, kps, mask, ok, views
+
+    def _retriangulate(self, tids: np.ndarray) -> None:
+        tids = np.unique(tids)
+        if not len(tids):
+            return
+        tids, X, frames, kps, mask, ok, views = self._solve_tracks(tids)
+        if not len(tids):
+            return
+        flat = zip(frames.ravel().tolist(), kps.ravel().tolist(), strict=True)
+        linked_now = np.array([self.linked[fr][k] for fr, k in flat]).reshape(frames.shape)
+        linked_now &= views
+        better = ok & (mask.sum(1) > linked_now.sum(1))
+        te = self.pc.TrackElement
+        pts = self.rec.points3D
+        for p in np.flatnonzero(better).tolist():
+            tid = int(tids[p])
+            pid = int(self.pid_of_track[tid])
+            for v in np.flatnonzero(linked_now[p] & ~mask[p]).tolist():
+                fr, k = int(frames[p, v]), int(kps[p, v])
+                self.rec.delete_observation(fr + 1, k)
+                self.linked[fr][k] = False
+            if not self.rec.exists_point3D(pid):
+                self._forget(tid, pid)
+                continue
+            pts[pid].xyz = X[p]
+            self.X[tid] = X[p]
+            for v in np.flatnonzero(mask[p] & ~linked_now[p]).tolist():
+                fr, k = int(frames[p, v]), int(kps[p, v])
+                self.rec.add_observation(pid, te(fr + 1, k))
+                self.linked[fr][k] = True
+
+    def triangulate(self, f: int) -> int:
+        """N-view triangulation of the tracks seen in f with no point yet; returns the count."""
+        tr = self.ctx.tracks.track_of[f]
+        tids = np.unique(tr[tr >= 0])
+        tids = tids[self.pid_of_track[tids] < 0]
+        if not len(tids):
+            return 0
+        tids, X, frames, kps, mask, ok, _ = self._solve_tracks(tids)
         self._add_points(tids[ok], X[ok], frames[ok], kps[ok], mask[ok])
         return int(ok.sum())
 
@@ -568,6 +614,9 @@ class _SegmentMapper:
         bo.ceres.loss_function_scale = 1.0
         so = bo.ceres.solver_options
         so.max_num_iterations = int(max_iterations)
+        # Ceres' own default: stop once an iteration improves the cost by less than 1e-6
+        # relative (pycolmap sets 0, i.e. run to the iteration cap).
+        so.function_tolerance = 1e-6
         so.num_threads = opt.num_threads
         cfg = pc.BundleAdjustmentConfig()
         for f in frames:
