@@ -56,8 +56,8 @@ class SequenceOptions:
 
     overlap: int = 5  # match each frame with its next `overlap` frames
     # SIFT from the image doubled (first octave −1, Lowe's, OpenCV's and COLMAP's default):
-    # on small images octave 0 leaves too few keypoints to bridge wide baselines (measured on
-    # templeRing: rotation error median 0.45° at octave 0, 0.12° at −1).
+    # on small images octave 0 leaves too few keypoints to bridge wide baselines; 0 is ~4×
+    # faster on large ones.
     features: FeatureOptions = field(default_factory=FeatureOptions)
     matching: MatchOptions = field(default_factory=MatchOptions)
     verify: VerifyOptions = field(default_factory=VerifyOptions)
@@ -251,8 +251,9 @@ def colmap_camera(camera: Any, camera_id: int = 1) -> Any:
 
 
 def _rigid(R: np.ndarray, t: np.ndarray) -> Any:
-    import pycolmap
+    from quadavoid.deps import import_pycolmap
 
+    pycolmap = import_pycolmap()
     return pycolmap.Rigid3d(pycolmap.Rotation3d(np.asarray(R)), np.asarray(t, np.float64))
 
 
@@ -274,9 +275,9 @@ class _SegmentMapper:
         start: int,
         ctx: _Context,
     ) -> None:
-        import pycolmap
+        from quadavoid.deps import import_pycolmap
 
-        self.pc = pycolmap
+        self.pc = pycolmap = import_pycolmap()
         self.index = index
         self.start = start
         self.ctx = ctx
@@ -314,8 +315,7 @@ class _SegmentMapper:
         return np.where(z > 0, err, np.inf)
 
     def _set_pose(self, f: int, R: np.ndarray, t: np.ndarray, method: str, inliers: int) -> None:
-        import pycolmap
-
+        pycolmap = self.pc
         self.R[f], self.t[f] = R, t
         self.registered[f] = True
         self.order.append(f)
