@@ -551,6 +551,8 @@ class _SegmentMapper:
                 fr, k = int(frames[p, v]), int(kps[p, v])
                 self.rec.delete_observation(fr + 1, k)
                 self.linked[fr][k] = False
+                if not self.rec.exists_point3D(pid):  # it went with its second-last view
+                    break
             if not self.rec.exists_point3D(pid):
                 self._forget(tid, pid)
                 continue

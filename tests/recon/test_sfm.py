@@ -128,3 +128,31 @@ def test_options_name_the_field(kw, field):
     with pytest.raises(OptionsError) as exc:
         SequenceOptions(**kw)
     assert exc.value.field == field
+
+
+class _BlankFrame:
+    """The corridor with one frame replaced by a uniform gray image (no keypoints)."""
+
+    def __init__(self, scene, blank):
+        self._scene, self._blank = scene, blank
+
+    def __getattr__(self, name):
+        return getattr(self._scene, name)
+
+    def __len__(self):
+        return len(self._scene)
+
+    def image(self, i):
+        img = self._scene.image(i)
+        return np.full_like(img, 128) if i == self._blank else img
+
+
+@pytest.mark.slow
+def test_a_blank_frame_is_left_out_with_its_reason(corridor):
+    rep = reconstruct_sequence_model(_BlankFrame(corridor, 6))
+    doc = rep.to_dict()
+    assert doc["registered"] == len(corridor) - 1
+    assert len(doc["segments"]) == 1  # its neighbours match across it (overlap 5)
+    status = doc["frame_status"][6]
+    assert not status["registered"] and status["reason"]
+    assert rep.metrics["ate_rmse_m"] < 2e-3 * rep.metrics["path_length_m"]
