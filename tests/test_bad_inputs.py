@@ -305,7 +305,10 @@ CASES: list[tuple[str, list[str]]] = [
     ("synth-frames-negative", ["dataset", "synth", "--frames", "-3", "--out", "{out}"]),
     ("synth-seed-negative", ["dataset", "synth", "--seed", "-1", "--out", "{out}"]),
     ("synth-scene-unknown", ["dataset", "synth", "--scene", "forest9", "--out", "{out}"]),
-    ("synth-scene-missing-file", ["dataset", "synth", "--scene", "{fx}/nope.toml", "--out", "{out}"]),
+    (
+        "synth-scene-missing-file",
+        ["dataset", "synth", "--scene", "{fx}/nope.toml", "--out", "{out}"],
+    ),
     ("synth-scene-broken", ["dataset", "synth", "--scene", "{fx}/broken.toml", "--out", "{out}"]),
     ("synth-scene-bad-fx", ["dataset", "synth", "--scene", "{fx}/bad_fx.toml", "--out", "{out}"]),
     ("synth-scene-nan-fx", ["dataset", "synth", "--scene", "{fx}/nan_fx.toml", "--out", "{out}"]),
@@ -367,7 +370,10 @@ CASES: list[tuple[str, list[str]]] = [
     ),
     ("fly-rerun-under-file", ["fly", "--out", "{out}", "--rerun", "{fx}/plain_file/f.rrd"]),
     ("fly-rerun-exists", ["fly", "--out", "{out}", "--rerun", "{file}"]),
-    ("fly-real-frames-reversed", ["fly", "--scene", "{kitti}", "--frames", "4:2", "--out", "{out}"]),
+    (
+        "fly-real-frames-reversed",
+        ["fly", "--scene", "{kitti}", "--frames", "4:2", "--out", "{out}"],
+    ),
     ("fly-real-frames-equal", ["fly", "--scene", "{kitti}", "--frames", "3:3", "--out", "{out}"]),
     ("fly-real-frames-letters", ["fly", "--scene", "{kitti}", "--frames", "a:b", "--out", "{out}"]),
     ("fly-real-frames-range", ["fly", "--scene", "{kitti}", "--frames", "0:999", "--out", "{out}"]),
@@ -392,7 +398,10 @@ CASES: list[tuple[str, list[str]]] = [
     ("campaign-scenes-negative", ["campaign", "--scenes", "-3", "--out", "{out}"]),
     ("campaign-controllers-empty", ["campaign", "--controllers", "", "--out", "{out}"]),
     ("campaign-controllers-commas", ["campaign", "--controllers", ",,", "--out", "{out}"]),
-    ("campaign-controllers-unknown", ["campaign", "--controllers", "fuzzy,magic", "--out", "{out}"]),
+    (
+        "campaign-controllers-unknown",
+        ["campaign", "--controllers", "fuzzy,magic", "--out", "{out}"],
+    ),
     ("campaign-controllers-dup", ["campaign", "--controllers", "fuzzy,fuzzy", "--out", "{out}"]),
     ("campaign-vision-unknown", ["campaign", "--vision", "sonar", "--out", "{out}"]),
     ("campaign-workers-zero", ["campaign", "--workers", "0", "--out", "{out}"]),
@@ -475,7 +484,10 @@ CASES: list[tuple[str, list[str]]] = [
     ("recon-attitude-nan", ["reconstruct", "{kitti}", "--attitude", "nan,0,0", "--out", "{out}"]),
     ("recon-position-letters", ["reconstruct", "{kitti}", "--position", "a,b,c", "--out", "{out}"]),
     ("recon-check-unknown", ["reconstruct", "{kitti}", "--check", "colmap", "--out", "{out}"]),
-    ("recon-max-features-neg", ["reconstruct", "{kitti}", "--max-features", "-1", "--out", "{out}"]),
+    (
+        "recon-max-features-neg",
+        ["reconstruct", "{kitti}", "--max-features", "-1", "--out", "{out}"],
+    ),
     (
         "recon-contrast-negative",
         ["reconstruct", "{kitti}", "--contrast-threshold", "-1", "--out", "{out}"],

@@ -44,7 +44,7 @@ def _wait_for(predicate, proc: subprocess.Popen, what: str) -> None:
     deadline = time.monotonic() + TIMEOUT_S
     while not predicate():
         if proc.poll() is not None:
-            out, err = proc.communicate()
+            _, err = proc.communicate()
             pytest.fail(f"the run ended (exit {proc.returncode}) before {what}: {err[-2000:]}")
         if time.monotonic() > deadline:
             proc.kill()
@@ -57,7 +57,7 @@ def _files_in_staging(parent: Path, name: str) -> bool:
 
 
 def _assert_interrupted_cleanly(proc: subprocess.Popen, sig: int, parent: Path, name: str):
-    out, err = proc.communicate(timeout=TIMEOUT_S)
+    _, err = proc.communicate(timeout=TIMEOUT_S)
     expected = 130 if sig == signal.SIGINT else 143
     assert proc.returncode == expected, err
     assert "Traceback" not in err, err
