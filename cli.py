@@ -458,7 +458,9 @@ def fuzzy(
 
     point = None
     if eval_spec is not None:
-        values = term.parse_assignments(eval_spec, "--eval", ("d", "theta"))
+        values = term.parse_assignments(
+            eval_spec, "--eval", ("d", "theta"), "d=METRES,theta=DEGREES"
+        )
         point = (values["d"], values["theta"])
     report = action(FuzzyOptions(rules, point, turn, plot, surface, force))
     if json_out:
@@ -482,7 +484,9 @@ def fuzzy(
     "0000-0059 --out rec/\n\n  quadavoid reconstruct corridor/ --camera camera.yaml --pairs 0:1"
     " --baseline 0.3 --attitude 0,0,45 --position 0,0,1.5 --out rec/\n\n"
     "  quadavoid reconstruct scene/ --pairs all --step 5 --method paper --check pycolmap --json"
-    "\n\nExit code 0 when at least one pair succeeded, 1 when none did, 2 on bad input.",
+    "\n\nOutputs in --out: reconstruction.json; per pair pairs/I_J/points.ply, points_base.ply"
+    " (Eq. 6) and a COLMAP text model. --mode sequence: sparse/, points.ply, trajectory.tum, "
+    "sequence.json. Exit code 0 when a pair (or frame) succeeded, 1 when none did, 2 on bad input.",
 )
 @cli_errors(
     {"scene": "SCENE", "out_dir": "--out", "rerun_path": "--rerun", "baseline_m": "--baseline",
@@ -503,6 +507,8 @@ def reconstruct(
     contrast_threshold: float = Opt(0.04, help="SIFT contrast threshold (OpenCV's)."),
     first_octave: int = Opt(-1, help="SIFT's first octave: -1 (upsampled) or 0 (~4× faster)."),
     check: str = Opt(None, help="'pycolmap': also run pycolmap and compare."),
+    mode: str = Opt("pairs", help="pairs (two-view models) or sequence (one model, BA)."),
+    overlap: int = Opt(5, help="Sequence mode: match each frame with its next N."),
     out: Path = Opt(None, "--out", "-o", help="Output folder."),
     rerun: Path = Opt(None, "--rerun", help="Save a rerun recording (.rrd)."),
     json_out: bool = json_opt(),
@@ -523,10 +529,19 @@ def reconstruct(
                        first_octave=first_octave),
         baseline, term.parse_floats(attitude, "--attitude"),
         term.parse_floats(position, "--position"),
-        check, settings.verbose, out, rerun, force,
+        check, settings.verbose, out, rerun, force, mode, overlap,
     )  # fmt: skip
     with progress(json_out) as view:
         report = action(options, view)
+    if mode == "sequence":
+        doc = report.to_dict()
+        if json_out:
+            return print_json(doc)
+        console.print(
+            f"{doc['registered']}/{doc['frames']} frames registered in {len(doc['segments'])} "
+            f"segment(s), {doc['points']} points, ATE {fmt(doc.get('ate_rmse_m'), '.3f')} m"
+        )
+        return wrote(doc["files"])
     if json_out:
         print_json(report.to_dict())
     else:

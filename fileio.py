@@ -90,9 +90,24 @@ def _remove(path: Path) -> None:
             path.unlink()
 
 
-def publish(staging: Path, target: Path, *, force: bool) -> Path:
-    """Move a finished ``staging`` file or folder onto ``target`` in one rename (see module doc)."""
+def _is_empty_dir(path: Path) -> bool:
+    return path.is_dir() and not path.is_symlink() and not any(path.iterdir())
+
+
+def publish(staging: Path, target: Path, *, force: bool, replace_empty: bool = False) -> Path:
+    """Move a finished ``staging`` file or folder onto ``target`` in one rename (see module doc).
+
+    ``replace_empty``: ``target`` was an empty folder made for the output; a rename replaces it
+    while it is still empty, and fails if anything appeared in it meanwhile."""
     target = Path(target)
+    if replace_empty and staging.is_dir() and _is_empty_dir(target):
+        try:
+            os.rename(staging, target)  # replaces an empty folder, atomically
+            return target
+        except OSError as exc:
+            if exc.errno not in (errno.ENOTEMPTY, errno.EEXIST):
+                raise
+            raise OutputExistsError(f"{target} is no longer empty (written meanwhile)") from None
     if not os.path.lexists(target):
         _rename_noreplace(staging, target)
         return target
@@ -138,9 +153,12 @@ def staged_dir(path: str | os.PathLike[str], *, force: bool) -> Iterator[Path]:
 
     The existence check runs on entry (before any work) and again at publication. On any
     exception, KeyboardInterrupt or SystemExit the staging folder is removed and ``path`` is
-    left as it was.
+    left as it was. An existing empty folder counts as free (``mkdir out; … --out out``).
     """
-    target = check_writable(path, force=force)
+    target = Path(path)
+    empty = _is_empty_dir(target)
+    if not empty:
+        check_writable(target, force=force)
     if os.path.lexists(target) and Path.cwd().resolve().is_relative_to(target.resolve()):
         raise InputError(f"{target} holds the current folder; it cannot be replaced")
     with _created_parents(target):
@@ -148,7 +166,7 @@ def staged_dir(path: str | os.PathLike[str], *, force: bool) -> Iterator[Path]:
         try:
             os.chmod(staging, 0o777 & ~_umask())  # mkdtemp makes it private (0700)
             yield staging
-            publish(staging, target, force=force)
+            publish(staging, target, force=force, replace_empty=empty)
         except BaseException:
             shutil.rmtree(staging, ignore_errors=True)
             raise

@@ -220,20 +220,23 @@ def parse_floats(text: str | None, flag: str, n: int = 3) -> tuple[float, ...] |
     return values
 
 
-def parse_assignments(text: str, flag: str, keys: tuple[str, ...]) -> dict[str, float]:
-    """``"d=3,theta=20"`` → {"d": 3.0, "theta": 20.0}: every key once, nothing else."""
+def parse_assignments(
+    text: str, flag: str, keys: tuple[str, ...], form: str | None = None
+) -> dict[str, float]:
+    """``"d=3,theta=20"`` → {"d": 3.0, "theta": 20.0}: every key once, nothing else; ``form``
+    says what is expected (``d=METRES,theta=DEGREES``)."""
+    form = form or ",".join(k + "=NUMBER" for k in keys)
     values: dict[str, float] = {}
     for part in text.split(","):
         key, sep, raw = (s.strip() for s in part.partition("="))
         if not sep or key not in keys or key in values:
-            expected = ",".join(k + "=NUMBER" for k in keys)
-            raise InputError(f"{flag} expects {expected}, each once, got {text!r}")
+            raise InputError(f"{flag} expects {form}, each once, got {text!r}")
         try:
             values[key] = float(raw)
         except ValueError:
             raise InputError(f"{flag}: {key}={raw!r} is not a number") from None
     if set(values) != set(keys):
-        raise InputError(f"{flag} needs {' and '.join(keys)}, got {text!r}")
+        raise InputError(f"{flag} needs both {' and '.join(keys)}, got {text!r}")
     return values
 
 

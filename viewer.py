@@ -94,7 +94,9 @@ def prepare(options: ViewOptions) -> list[str]:
     elif sys.platform.startswith("linux") and not (
         os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
     ):
-        raise OptionsError("web", "is needed here: there is no display for the native viewer")
+        raise OptionsError(
+            "web", "is needed: there is no display for the native viewer (DISPLAY unset)"
+        )
     return viewer_argv(exe, options)
 
 

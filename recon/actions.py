@@ -47,6 +47,10 @@ class ReconstructOptions:
     out_dir: Path | None = None
     rerun_path: Path | None = None  # a rerun recording (.rrd); may lie inside out_dir
     force: bool = False  # replace existing outputs (out_dir as a whole)
+    # "pairs": independent two-view models; "sequence": one model of the whole sequence
+    # (recon.sfm: tracks, registration, N-view triangulation, bundle adjustment).
+    mode: str = "pairs"
+    overlap: int = 5  # sequence: match each frame with its next `overlap` frames
 
     def __post_init__(self) -> None:
         for name in ("scene", "camera", "out_dir", "rerun_path"):
@@ -76,6 +80,15 @@ class ReconstructOptions:
             checks.one_of(self, "check", CHECKS)
         checks.boolean(self, "verbose")
         checks.boolean(self, "force")
+        checks.one_of(self, "mode", ("pairs", "sequence"))
+        checks.integer(self, "overlap", minimum=1)
+        if self.mode == "sequence" and (self.pairs is not None or self.all_pairs):
+            raise OptionsError("pairs", "apply to the pairs mode only (sequence uses every frame)")
+        if self.mode == "sequence" and self.step != 1:
+            raise OptionsError("step", "applies to the pairs mode only (sequence uses every frame)")
+        if self.mode == "sequence" and self.rerun_path is not None:
+            if self.out_dir is None or self.rerun_path != self.out_dir / "sequence.rrd":
+                raise OptionsError("rerun_path", "in sequence mode is out_dir/sequence.rrd")
 
     @property
     def pairs_text(self) -> str:
@@ -159,6 +172,8 @@ def reconstruct(
     """
     from quadavoid.datasets import load_scene  # the recon library itself never reads datasets
 
+    if options.mode == "sequence":
+        return reconstruct_model(options, progress)
     out = options.out_dir
     # The output folder is built beside its target and published whole, so it must be free
     # (absent, or an empty folder) unless force replaces it; checked before any work.
@@ -266,3 +281,31 @@ def _empty_folder(path: Path) -> bool:
 
 def _floats(values: tuple[float, ...] | None) -> list[float] | None:
     return None if values is None else [float(v) for v in values]
+
+
+def reconstruct_model(options: ReconstructOptions, progress: ProgressFn | None = None) -> Any:
+    """Sequence mode: one model of the whole sequence (:func:`recon.sfm.
+    reconstruct_sequence_model`), its outputs in ``out_dir`` (sparse/, points.ply,
+    trajectory.tum, sequence.json). Returns its :class:`~quadavoid.recon.sfm.SequenceModelReport`.
+    """
+    from quadavoid.datasets import load_scene
+    from quadavoid.recon.sfm import SequenceOptions, reconstruct_sequence_model
+
+    scene = load_scene(options.scene, camera=options.camera)
+    attitude = None
+    if options.attitude_deg is not None:
+        attitude = tuple(float(a) for a in np.radians(options.attitude_deg))
+    seq_options = SequenceOptions(
+        overlap=options.overlap,
+        features=options.features,
+        two_view=options.two_view,
+        baseline_m=options.baseline_m,
+        attitude_rad=attitude,
+        position_m=options.position_m,
+        check_pycolmap=options.check == "pycolmap",
+        out_dir=options.out_dir,
+        rerun=options.rerun_path is not None,
+        force=options.force,
+        seed=options.two_view.seed,
+    )
+    return reconstruct_sequence_model(scene, options=seq_options, progress=progress)

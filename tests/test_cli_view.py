@@ -79,7 +79,7 @@ def test_native_viewer_without_a_display_points_to_web(recording, monkeypatch):
         pytest.skip("the display check is Linux's")
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
-    one_line_error(run(recording), "use --web")
+    one_line_error(run(recording), "--web is needed")
 
 
 def test_busy_port_is_refused(recording):
@@ -87,7 +87,7 @@ def test_busy_port_is_refused(recording):
         busy.bind(("127.0.0.1", 0))
         busy.listen()
         port = busy.getsockname()[1]
-        one_line_error(run(recording, "--web", "--port", port), "choose another --port")
+        one_line_error(run(recording, "--web", "--port", port), "--port cannot listen on")
     one_line_error(run(recording, "--web", "--port", 0), "--port must be")
 
 

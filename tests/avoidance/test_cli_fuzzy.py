@@ -49,8 +49,14 @@ def test_plot_and_surface_write_files_and_respect_force(tmp_path):
     result = runner.invoke(app, ["fuzzy", "--plot", str(out), "--surface", str(csv), "--json"])
     assert result.exit_code == 0, result.output
     names = sorted(p.name for p in out.iterdir())
-    assert names == ["fig5_distance.png", "fig6_theta_right.png", "fig7_theta_left.png",
-                     "fig8_heading.png", "surface_left.png", "surface_right.png"]
+    assert names == [
+        "fig5_distance.png",
+        "fig6_theta_right.png",
+        "fig7_theta_left.png",
+        "fig8_heading.png",
+        "surface_left.png",
+        "surface_right.png",
+    ]
     for p in out.iterdir():
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 10_000
     grid = np.loadtxt(csv, delimiter=",", skiprows=1)

@@ -103,8 +103,9 @@ def test_single_call_equals_batch(ours):
     d, theta = _random_inputs(500, seed=1)
     for turn in ("right", "left"):
         batch, _ = ours.evaluate_batch(d, theta, turn)
-        single = [ours.evaluate(a, b, turn).heading_change_deg
-                  for a, b in zip(d, theta, strict=True)]
+        single = [
+            ours.evaluate(a, b, turn).heading_change_deg for a, b in zip(d, theta, strict=True)
+        ]
         np.testing.assert_array_equal(batch, single)
     # The threaded path (≥ 20 000) runs the same kernel per element.
     d, theta = _random_inputs(30_000, seed=2)
@@ -186,8 +187,9 @@ def test_input_sets_cover_their_universes(definition):
     np.testing.assert_allclose(definition.right.distance.sampled().sum(axis=1), 1.0, atol=1e-12)
     angle = definition.right.angle
     total = angle.sampled().sum(axis=1)
-    np.testing.assert_allclose(np.where(angle.universe() == 0.0, total - 1.0, total), 1.0,
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        np.where(angle.universe() == 0.0, total - 1.0, total), 1.0, atol=1e-12
+    )
 
 
 def test_unknown_set_in_rule_table_lists_valid_names():
@@ -239,8 +241,11 @@ def test_compiled_engine_rejects_output_sets_that_are_not_a_chain():
 def _gappy_definition():
     # Distance sets that leave 5–10 m uncovered: nothing fires there.
     t = {k: dict(v) for k, v in MEMBERSHIP_TABLE.items()}
-    t["distance"] = {"unit": "m", "range": (0.0, 15.0, 0.05),
-                     "sets": {"near": (0.0, 0.0, 5.0), "far": (10.0, 15.0, 15.0)}}
+    t["distance"] = {
+        "unit": "m",
+        "range": (0.0, 15.0, 0.05),
+        "sets": {"near": (0.0, 0.0, 5.0), "far": (10.0, 15.0, 15.0)},
+    }
     rules = {k: (v[0], v[2]) for k, v in TABLE_2_RIGHT.items()}
     return build_definition(t, rules, ("near", "far"))
 

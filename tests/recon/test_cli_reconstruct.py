@@ -154,7 +154,9 @@ def test_bad_input_is_one_red_line(tmp_path):
     cam = tmp_path / "cam.yaml"
     write_camera_yaml(cam, camera_from_kitti_calib_like(80, 60))
     assert_one_line_error(run(folder, "--camera", cam, "--pairs", "0:9"), "is not two frames")
-    assert_one_line_error(run(folder, "--camera", cam, "--pairs", "1:0"), "--pairs each pair")
+    assert_one_line_error(
+        run(folder, "--camera", cam, "--pairs", "1:0"), "--pairs expects I:J with 0 <= I < J"
+    )
     assert_one_line_error(run(folder, "--camera", cam, "--pairs", "x"), "--pairs must be")
     assert_one_line_error(run(folder, "--camera", cam, "--attitude", "1,2"), "--attitude")
     assert_one_line_error(run(folder, "--camera", cam, "--method", "colmap"), "--method")

@@ -99,7 +99,7 @@ def test_campaign_writes_outputs_and_reports_summary_json(tmp_path):
     report = campaign(options, progress=lambda *a: calls.append(a))
     d = report.to_dict()
     assert set(d["controllers"]) == {"none"} and d["scenes"] == 2
-    assert set(d["outputs"]) == {"flights", "plot", "summary"}
+    assert set(d["outputs"]) == {"flights", "params", "plot", "summary"}
     saved = json.loads((out / "summary.json").read_text())
     assert saved["controllers"] == d["controllers"]
     assert calls == [("flying", 1, 2), ("flying", 2, 2)]
