@@ -35,7 +35,7 @@ def check_writable(path: str | os.PathLike[str], *, force: bool) -> Path:
     an output at all (its nearest existing ancestor is not a folder)."""
     p = Path(path)
     if os.path.lexists(p) and not force:
-        raise OutputExistsError(f"{p} already exists (overwriting it needs force)")
+        raise OutputExistsError(f"{p} already exists")
     ancestor = p.parent
     while not ancestor.exists() and ancestor != ancestor.parent:
         ancestor = ancestor.parent

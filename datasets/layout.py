@@ -15,14 +15,11 @@ failure never leaves a half-written scene; an existing folder is replaced only w
 
 from __future__ import annotations
 
-import contextlib
-import errno
 import hashlib
 import json
 import os
 import shutil
-import tempfile
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -31,7 +28,7 @@ import numpy as np
 from quadavoid.calib.camera import write_camera_yaml
 from quadavoid.datasets.readers import SCENE_FORMAT_VERSION, load_scene
 from quadavoid.datasets.scene import DatasetError, Scene, read_frame
-from quadavoid.errors import OutputExistsError
+from quadavoid.fileio import staged_dir
 from quadavoid.progress import ProgressFn, Stage
 
 
@@ -41,60 +38,6 @@ def sha256_of(path: Path) -> str:
         for block in iter(lambda: f.read(1 << 20), b""):
             h.update(block)
     return h.hexdigest()
-
-
-@contextlib.contextmanager
-def atomic_dir(target: str | os.PathLike[str], *, force: bool) -> Iterator[Path]:
-    """Yield an empty temporary folder beside ``target``; on success it becomes ``target``.
-
-    The existence check runs before the work and again at publication. Without ``force``,
-    publication never replaces what appeared at ``target`` meanwhile (a concurrent writer's
-    result): ``rename`` onto a non-empty folder or a file fails, and exactly one writer wins.
-    With ``force`` an existing ``target`` (folder or file) is moved aside under a unique name,
-    replaced, and removed. On any exception, SIGINT included, the temporary folder is removed.
-    """
-    target = Path(target)
-    if target.exists() and not force:
-        raise OutputExistsError(f"{target} already exists; set force to replace it")
-    target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent))
-    try:
-        yield tmp
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes it private (0700)
-        _publish(tmp, target, force=force)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-
-
-def _publish(tmp: Path, target: Path, *, force: bool) -> None:
-    old = None
-    if force and (target.exists() or target.is_symlink()):
-        old = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".old", dir=target.parent))
-        old = old / "previous"
-        target.rename(old)  # into a private folder of ours: nothing else can take that name
-    try:
-        if target.exists() or target.is_symlink():  # appeared while we worked
-            raise FileExistsError(errno.EEXIST, "exists", str(target))
-        os.rename(tmp, target)  # fails onto a file or a non-empty folder: never replaces work
-    except OSError as exc:
-        if old is not None:
-            with contextlib.suppress(OSError):
-                old.rename(target)
-            shutil.rmtree(old.parent, ignore_errors=True)
-        if exc.errno in (errno.EEXIST, errno.ENOTEMPTY, errno.ENOTDIR, errno.EISDIR):
-            raise OutputExistsError(
-                f"{target} already exists (another run wrote it meanwhile); nothing was replaced"
-            ) from exc
-        raise
-    if old is not None:
-        if old.is_dir() and not old.is_symlink():
-            shutil.rmtree(old.parent, ignore_errors=True)
-        else:
-            old.unlink()
-            old.parent.rmdir()
 
 
 def frame_record(
@@ -138,7 +81,7 @@ def import_scene(
     Images are copied byte for byte (no re-encoding) after checking that each decodes and has
     the camera's size, and their SHA-256 is recorded so ``verify`` can detect later damage.
     """
-    with atomic_dir(out, force=force) as tmp:
+    with staged_dir(out, force=force) as tmp:
         (tmp / "images").mkdir()
         frames = []
         for i, f in enumerate(scene.frames):

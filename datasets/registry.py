@@ -21,9 +21,10 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from quadavoid.datasets.layout import atomic_dir, sha256_of
+from quadavoid.datasets.layout import sha256_of
 from quadavoid.datasets.scene import DatasetError
 from quadavoid.errors import OptionsError
+from quadavoid.fileio import staged_dir
 from quadavoid.progress import ProgressFn
 
 
@@ -239,7 +240,7 @@ def fetch(
     report = []
     try:
         with (
-            atomic_dir(target, force=force) as tmp,
+            staged_dir(target, force=force) as tmp,
             tempfile.TemporaryDirectory(prefix=f".{entry.name}.download-", dir=tmp.parent) as dl,
         ):
             for archive in entry.archives:

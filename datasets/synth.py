@@ -15,9 +15,10 @@ import cv2
 import numpy as np
 
 from quadavoid.calib.camera import write_camera_yaml
-from quadavoid.datasets.layout import atomic_dir, frame_record, write_scene_json
+from quadavoid.datasets.layout import frame_record, write_scene_json
 from quadavoid.datasets.render import Renderer, RenderOptions
 from quadavoid.datasets.world import World
+from quadavoid.fileio import staged_dir
 from quadavoid.frames import pose_matrix, rotation_from_euler, world_from_cam
 
 SYNTH_SPEED_M_S = 1.5  # timestamps as if flown at this speed (the paper's cruise is ~1-2 m/s)
@@ -49,7 +50,7 @@ def synthesize(
     rng = np.random.default_rng(seed)
     length = float(np.linalg.norm(world.path.goal - world.path.start))
     dt = length / max(len(poses) - 1, 1) / SYNTH_SPEED_M_S
-    with atomic_dir(out, force=force) as tmp:
+    with staged_dir(out, force=force) as tmp:
         (tmp / "images").mkdir()
         (tmp / "depth").mkdir()
         records = []

@@ -402,6 +402,7 @@ def world_from_spec(
             obstacle = _box(where, item) if kind == "box" else _pole(where, item)
             quads += _prism_quads(obstacle, len(obstacles), rng)
             obstacles.append(obstacle)
+    _check_path(source, path, obstacles)
     return SyntheticWorld(
         name=str(spec.get("name", Path(source).stem)),
         description=str(spec.get("description", "")),
@@ -412,6 +413,19 @@ def world_from_spec(
         source=source,
         spec=spec,
     )
+
+
+def _check_path(source: str, path: CameraPath, obstacles: list[Obstacle]) -> None:
+    """The path must lead somewhere, and neither end may lie inside an obstacle."""
+    start, goal = np.asarray(path.start, float), np.asarray(path.goal, float)
+    if np.linalg.norm(goal - start) < 1e-6:
+        raise DatasetError(f"{source} [path]: start and goal coincide at {start.tolist()}")
+    for end, point in (("start", start), ("goal", goal)):
+        for ob in obstacles:
+            if ob.signed_distance(point[None])[0] <= 0.0:
+                raise DatasetError(
+                    f"{source} [path] {end} {point.tolist()} lies inside obstacle {ob.name!r}"
+                )
 
 
 def _corridor_quads(where: str, c: dict[str, Any], rng: np.random.Generator | None) -> list[Quad]:

@@ -179,7 +179,7 @@ def reconstruct(
     # (absent, or an empty folder) unless force replaces it; checked before any work.
     replace_out = out is not None and (options.force or _empty_folder(out))
     if out is not None and out.exists() and not replace_out:
-        raise OutputExistsError(f"{out} already exists; set force to replace it")
+        raise OutputExistsError(f"{out} already exists")
     rerun_in_out = (
         out is not None
         and options.rerun_path is not None
@@ -244,10 +244,10 @@ def reconstruct(
     if out is None:
         rerun = _write_rerun(options.rerun_path, report, scene, options.force)
         return replace(result, rerun=rerun)
-    from quadavoid.datasets.layout import atomic_dir
+    from quadavoid.fileio import staged_dir
     from quadavoid.recon.export import write_outputs
 
-    with atomic_dir(out, force=replace_out) as tmp:
+    with staged_dir(out, force=replace_out) as tmp:
         rerun_file = options.rerun_path
         if rerun_in_out:
             rerun_file = tmp / options.rerun_path.resolve().relative_to(out.resolve())

@@ -83,17 +83,39 @@ def test_reconstruct_interrupted_leaves_nothing(dataset, tmp_path, sig, phase):
     _assert_interrupted_cleanly(proc, sig, tmp_path, "rec")
 
 
+def _journal_rows(parent: Path, name: str) -> int:
+    csv = parent / f".{name}.partial" / "flights.csv"
+    return max(0, len(csv.read_text().splitlines()) - 1) if csv.is_file() else 0
+
+
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 @pytest.mark.parametrize("phase", ["compute", "write"])
-def test_campaign_interrupted_leaves_nothing(tmp_path, sig, phase):
-    args = ["campaign", "--scenes", "40", "--controllers", "fuzzy", "--workers", "2"]
+def test_campaign_interrupted_publishes_nothing_and_resumes(tmp_path, sig, phase):
+    """An interrupted campaign publishes nothing; its hidden journal (.NAME.partial, the resume
+    point) is all that stays, and --resume completes it into the folder an uninterrupted run
+    writes."""
+    args = ["campaign", "--scenes", "6", "--controllers", "fuzzy,none", "--workers", "2"]
     proc = _start([*args, "--out", "camp"], tmp_path)
+    journal = tmp_path / ".camp.partial"
     if phase == "compute":
-        _wait_for(lambda: bool(_staging(tmp_path, "camp")), proc, "the staging folder")
+        _wait_for(journal.is_dir, proc, "the campaign's journal")
     else:
-        _wait_for(lambda: _files_in_staging(tmp_path, "camp"), proc, "the first written file")
+        _wait_for(lambda: _journal_rows(tmp_path, "camp") >= 1, proc, "the first flight row")
     proc.send_signal(sig)
-    _assert_interrupted_cleanly(proc, sig, tmp_path, "camp")
+    _, err = proc.communicate(timeout=TIMEOUT_S)
+    assert proc.returncode == (130 if sig == signal.SIGINT else 143), err
+    assert "Traceback" not in err, err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and "--resume" in lines[0], err
+    assert not (tmp_path / "camp").exists(), "a half-written campaign was published"
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name != "home") == [".camp.partial"]
+    again = _start([*args, "--resume", "camp"], tmp_path)
+    _, err = again.communicate(timeout=TIMEOUT_S)
+    assert again.returncode == 0, err
+    assert not journal.exists()
+    rows = (tmp_path / "camp" / "flights.csv").read_text().splitlines()
+    assert len(rows) == 1 + 6 * 2  # the header and every flight exactly once
+    assert (tmp_path / "camp" / "summary.json").is_file()
 
 
 @pytest.mark.parametrize("rounds", [3])

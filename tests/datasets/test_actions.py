@@ -24,9 +24,9 @@ from quadavoid.datasets.actions import (
     synth,
     verify,
 )
-from quadavoid.datasets.layout import atomic_dir
 from quadavoid.datasets.render import RenderOptions
 from quadavoid.errors import OptionsError, OutputExistsError
+from quadavoid.fileio import staged_dir
 
 NAN = float("nan")
 OUT = Path("out")
@@ -163,7 +163,7 @@ def test_two_concurrent_writers_one_wins_nothing_mixed(tmp_path):
 
     def writer(tag):
         try:
-            with atomic_dir(target, force=False) as tmp:
+            with staged_dir(target, force=False) as tmp:
                 (tmp / "who.txt").write_text(tag)
                 both_inside.wait(timeout=30)  # both passed the first existence check
             results[tag] = "won"
@@ -186,7 +186,7 @@ def test_two_concurrent_writers_one_wins_nothing_mixed(tmp_path):
 def test_force_over_a_plain_file_leaves_nothing_hidden(tmp_path):
     target = tmp_path / "out"
     target.write_text("an old file")
-    with atomic_dir(target, force=True) as tmp:
+    with staged_dir(target, force=True) as tmp:
         (tmp / "new.txt").write_text("new")
     assert target.is_dir() and (target / "new.txt").read_text() == "new"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
@@ -194,7 +194,7 @@ def test_force_over_a_plain_file_leaves_nothing_hidden(tmp_path):
 
 def test_interrupted_writer_leaves_nothing(tmp_path):
     target = tmp_path / "out"
-    with pytest.raises(KeyboardInterrupt), atomic_dir(target, force=False) as tmp:
+    with pytest.raises(KeyboardInterrupt), staged_dir(target, force=False) as tmp:
         (tmp / "partial.txt").write_text("half")
         raise KeyboardInterrupt
     assert list(tmp_path.iterdir()) == []
