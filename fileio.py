@@ -90,7 +90,8 @@ def _remove(path: Path) -> None:
             path.unlink()
 
 
-def _is_empty_dir(path: Path) -> bool:
+def is_empty_dir(path: Path) -> bool:
+    """An existing folder with nothing in it (an output made ready for a run counts as free)."""
     return path.is_dir() and not path.is_symlink() and not any(path.iterdir())
 
 
@@ -100,7 +101,7 @@ def publish(staging: Path, target: Path, *, force: bool, replace_empty: bool = F
     ``replace_empty``: ``target`` was an empty folder made for the output; a rename replaces it
     while it is still empty, and fails if anything appeared in it meanwhile."""
     target = Path(target)
-    if replace_empty and staging.is_dir() and _is_empty_dir(target):
+    if replace_empty and staging.is_dir() and is_empty_dir(target):
         try:
             os.rename(staging, target)  # replaces an empty folder, atomically
             return target
@@ -156,7 +157,7 @@ def staged_dir(path: str | os.PathLike[str], *, force: bool) -> Iterator[Path]:
     left as it was. An existing empty folder counts as free (``mkdir out; … --out out``).
     """
     target = Path(path)
-    empty = _is_empty_dir(target)
+    empty = is_empty_dir(target)
     if not empty:
         check_writable(target, force=force)
     if os.path.lexists(target) and Path.cwd().resolve().is_relative_to(target.resolve()):

@@ -6,6 +6,7 @@ library never draws anything itself (the CLI turns the calls into a progress bar
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -29,3 +30,17 @@ class Stage:
         self.done += 1
         if self.progress is not None:
             self.progress(self.text, self.done, self.total)
+
+
+class Laps:
+    """Wall time per named stage: each ``lap("stage")`` adds the time since the previous lap
+    (or since construction) to ``times["stage"]``."""
+
+    def __init__(self) -> None:
+        self.times: dict[str, float] = {}
+        self._tic = time.perf_counter()
+
+    def __call__(self, name: str) -> None:
+        now = time.perf_counter()
+        self.times[name] = self.times.get(name, 0.0) + now - self._tic
+        self._tic = now

@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from quadavoid.errors import OptionsError
+from quadavoid.progress import Laps
 from quadavoid.recon.errors import ReconstructionError
 from quadavoid.recon.features import FeatureOptions, Features, MatchOptions, extract_features
 from quadavoid.recon.multiview import max_triangulation_angle, triangulate_multiview
@@ -847,14 +848,8 @@ def reconstruct_sequence_model(
     if opt.out_dir is not None:
         check_outputs(opt.out_dir, force=opt.force)  # before any work
     wall0 = time.perf_counter()
-    times: dict[str, float] = {}
-    tic = time.perf_counter()
-
-    def lap(name: str) -> None:
-        nonlocal tic
-        now = time.perf_counter()
-        times[name] = times.get(name, 0.0) + now - tic
-        tic = now
+    lap = Laps()  # lap("stage") adds the wall time since the previous lap
+    times = lap.times
 
     feats = []
     for i in range(n):

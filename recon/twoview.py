@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from quadavoid import checks
+from quadavoid.progress import Laps
 from quadavoid.recon.epipolar import (
     EightPointEstimator,
     HomographyEstimator,
@@ -175,14 +176,8 @@ def estimate_two_view(
     if len(p1) != len(p2):
         raise ReconstructionError(f"{len(p1)} points in image 1 but {len(p2)} in image 2")
     n = len(p1)
-    times: dict[str, float] = {}
-    tic = time.perf_counter()
-
-    def lap(name: str) -> None:
-        nonlocal tic
-        now = time.perf_counter()
-        times[name] = times.get(name, 0.0) + now - tic
-        tic = now
+    lap = Laps()  # lap("stage") adds the wall time since the previous lap
+    times = lap.times
 
     def failed(reason: str, **kw: Any) -> TwoViewResult:
         return TwoViewResult("failed", reason, n, time_s=times, **kw)

@@ -27,7 +27,7 @@ import numpy as np
 
 from quadavoid.datasets.campaign import CampaignScene, distribution_file, scene_drawer
 from quadavoid.errors import OptionsError
-from quadavoid.fileio import check_writable, write_text_atomic, write_with_atomic
+from quadavoid.fileio import check_writable, is_empty_dir, write_text_atomic, write_with_atomic
 from quadavoid.sim.controllers import CONTROLLERS
 from quadavoid.sim.executors import ExecutorOptions, open_executor
 from quadavoid.sim.features import narrowest_gap_m
@@ -380,7 +380,7 @@ def run_campaign_folder(
     _check(scenes, vision, controllers)
     executor = executor or ExecutorOptions()
     out = out_for_resume(out) if resume else Path(out)
-    if out.exists() and not force:
+    if out.exists() and not force and not is_empty_dir(out):
         if resume and (out / "summary.json").is_file():
             raise ResumeError(f"nothing to resume: {out} is a finished campaign")
         check_writable(out, force=False)

@@ -186,7 +186,7 @@ def publish(staging: str | os.PathLike[str], out: str | os.PathLike[str], *, for
     (:func:`quadavoid.fileio.publish`: one rename, never over something that appeared)."""
     staging = Path(staging)
     (staging / _LOCK).unlink(missing_ok=True)
-    return fileio.publish(staging, Path(out), force=force)
+    return fileio.publish(staging, Path(out), force=force, replace_empty=True)
 
 
 @contextlib.contextmanager

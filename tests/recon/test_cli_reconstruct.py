@@ -157,7 +157,7 @@ def test_bad_input_is_one_red_line(tmp_path):
     assert_one_line_error(
         run(folder, "--camera", cam, "--pairs", "1:0"), "--pairs expects I:J with 0 <= I < J"
     )
-    assert_one_line_error(run(folder, "--camera", cam, "--pairs", "x"), "--pairs must be")
+    assert_one_line_error(run(folder, "--camera", cam, "--pairs", "x"), "--pairs expects I:J")
     assert_one_line_error(run(folder, "--camera", cam, "--attitude", "1,2"), "--attitude")
     assert_one_line_error(run(folder, "--camera", cam, "--method", "colmap"), "--method")
     assert_one_line_error(run(folder, "--camera", cam, "--check", "opencv"), "--check")

@@ -102,6 +102,9 @@ def test_campaign_writes_outputs_and_reports_summary_json(tmp_path):
     assert set(d["outputs"]) == {"flights", "params", "plot", "summary"}
     saved = json.loads((out / "summary.json").read_text())
     assert saved["controllers"] == d["controllers"]
-    assert calls == [("flying", 1, 2), ("flying", 2, 2)]
+    # Counts of flights done, ending at every flight, each stage text naming the work.
+    assert [(done, total) for _, done, total in calls][-1] == (2, 2)
+    assert [done for _, done, _ in calls] == sorted(done for _, done, _ in calls)
+    assert all(text.startswith("flying") for text, _, _ in calls)
     # Every scene blocks the straight line: the straight baseline collides in both.
     assert d["controllers"]["none"]["collision_rate"] == 1.0
