@@ -91,12 +91,49 @@ def load_distribution(name_or_path: str | os.PathLike[str] = "default") -> dict[
             )
         if table:
             for key, value in section.items():
-                _range(f"{path} [{table}] {key}", value)
+                lo, hi = _range(f"{path} [{table}] {key}", value)
+                low_bound, high_bound = _BOUNDS.get((table, key), (-np.inf, np.inf))
+                if (
+                    lo < low_bound
+                    or hi > high_bound
+                    or (low_bound == 0 and key in _SIZES and lo <= 0)
+                ):
+                    raise DatasetError(
+                        f"{path} [{table}] {key}: {value!r} leaves [{low_bound}, {high_bound}]"
+                        + (" (sizes must be > 0)" if key in _SIZES else "")
+                    )
+    for key, (low_bound, high_bound) in _SCALARS.items():
+        if key in dist:
+            v = dist[key]
+            ok = isinstance(v, int | float) and not isinstance(v, bool) and np.isfinite(v)
+            if not ok or not low_bound <= v <= high_bound:
+                raise DatasetError(
+                    f"{path} {key}: must be a number in [{low_bound}, {high_bound}], got {v!r}"
+                )
+    if not isinstance(dist.get("base", "empty"), str):
+        raise DatasetError(f"{path} base: must name a scene, got {dist['base']!r}")
     lo, hi = _range(f"{path} obstacles", dist.get("obstacles", [1, 3]))
     if lo < 1 or lo != int(lo) or hi != int(hi):
         raise DatasetError(f"{path} obstacles: need whole numbers ≥ 1, got {dist.get('obstacles')}")
     dist["_path"] = str(path)
     return dist
+
+
+# What each [low, high] range may span, and the top-level numbers: a probability stays in
+# [0, 1], a fraction of the way A → D too, a noise level or a size is not negative.
+_BOUNDS = {
+    ("blocking", "along"): (0.0, 1.0),
+    ("others", "along"): (0.0, 1.0),
+    ("box", "width"): (0.0, np.inf),
+    ("box", "height"): (0.0, np.inf),
+    ("pole", "radius"): (0.0, np.inf),
+    ("pole", "height"): (0.0, np.inf),
+    ("wind", "gust_sigma"): (0.0, np.inf),
+    ("vision", "pixel_sigma"): (0.0, np.inf),
+    ("vision", "dropout"): (0.0, 1.0),
+}
+_SIZES = {"width", "height", "radius"}
+_SCALARS = {"pole_fraction": (0.0, 1.0), "clear_ends_m": (0.0, np.inf)}
 
 
 def _range(where: str, value: Any) -> tuple[float, float]:
