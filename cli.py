@@ -9,16 +9,13 @@ published whole, never over an existing one without ``--force``. Heavy imports a
 
 from __future__ import annotations
 
-import contextlib
 import functools
 import json
 import os
 import signal
 import sys
-import types
-from collections.abc import Callable
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any
 
 import typer
 from rich.console import Console
@@ -43,11 +40,11 @@ dataset_app = typer.Typer(
 )
 app.add_typer(dataset_app, name="dataset")
 console = Console(highlight=False, markup=False)  # user data (paths) is never markup
-F = TypeVar("F", bound=Callable[..., Any])
 Opt, Arg = typer.Option, typer.Argument
 
 
-settings = types.SimpleNamespace(verbose=False, quiet=False, debug=False)  # the global flags
+settings = term.settings  # the global flags
+cli_errors, fail = term.cli_errors, term.fail
 
 
 def _show_version(value: bool) -> None:
@@ -72,42 +69,6 @@ json_opt = functools.partial(Opt, False, "--json", help="Print one JSON object o
 force_opt = functools.partial(Opt, False, "--force", help="Overwrite existing outputs.")
 format_opt = functools.partial(Opt, None, "--format", help="Reader: kitti, middlebury, vgg, euroc…")
 camera_opt = functools.partial(Opt, None, "--camera", help="Camera YAML replacing the dataset's.")
-
-
-def cli_errors(flags: dict[str, str] | None = None) -> Callable[[F], F]:
-    """The error boundary of one command (see the module doc); ``flags`` maps options fields to
-    the command's flags where the names differ (``{"noise_sigma": "--noise"}``)."""
-    flag_map = flags or {}
-
-    def field_flag(field: str) -> str:
-        return flag_map.get(field, "--" + field.replace("_", "-"))
-
-    def decorate(fn: F) -> F:
-        @functools.wraps(fn)
-        def wrapper(*args: Any, **kwargs: Any) -> Any:
-            with contextlib.suppress(ValueError):  # not the main thread: leave SIGTERM alone
-                signal.signal(signal.SIGTERM, term.on_sigterm)
-            try:
-                with term.quiet_libraries(settings.verbose):
-                    return fn(*args, **kwargs)
-            except typer.Exit:
-                raise
-            except (Exception, KeyboardInterrupt, Terminated) as exc:
-                line, code = term.failure(exc, field_flag, settings.debug)
-                raise fail(line, json_out=bool(kwargs.get("json_out")), code=code) from None
-
-        return wrapper  # type: ignore[return-value]
-
-    return decorate
-
-
-def fail(message: str, *, json_out: bool = False, code: int = 2) -> typer.Exit:
-    """Write one error line (and ``{"error": ...}`` under --json); return the Exit to raise."""
-    if json_out:
-        print_json({"error": message})
-    sys.stderr.write(f"error: {message}\n")
-    sys.stderr.flush()
-    return typer.Exit(code=code)
 
 
 def progress(json_out: bool) -> term.ProgressView:

@@ -1,22 +1,27 @@
-"""Terminal plumbing of the command line: error lines, quiet libraries, progress on stderr.
+"""The command line's plumbing: the error boundary, quiet libraries, progress, the parsers.
 
-Nothing here knows a command or a flag: :mod:`quadavoid.cli` uses it to keep its promise
-that bad input is one plain line on stderr, that libraries' own chatter stays off it unless
-asked for, and that long work shows progress (a bar on a terminal, plain lines otherwise).
+No command lives here (they are in :mod:`quadavoid.cli`); this is how every command keeps the
+promise that bad input is one plain line on stderr with exit code 2, that libraries' own
+chatter stays off stderr unless asked for, and that long work shows progress (a bar on a
+terminal, plain periodic lines otherwise). One parser per notation ("I:J", "x,y,z", "k=v").
 """
 
 from __future__ import annotations
 
 import contextlib
+import functools
 import json
 import logging
 import os
+import signal
 import sys
 import time
+import types
 import warnings
 from collections.abc import Callable, Iterator
-from typing import Any
+from typing import Any, TypeVar
 
+import typer
 from rich.console import Console
 
 from quadavoid.errors import InputError, OptionsError, OutputExistsError, QuadavoidError
@@ -268,3 +273,44 @@ def show_table(console: Console, title: str, columns: list[str], rows: list[list
 
 def fmt(value: Any, spec: str) -> str:
     return "" if value is None else format(value, spec)
+
+
+# The command line's global flags (``quadavoid -v -q --debug …``), set by its root callback.
+settings = types.SimpleNamespace(verbose=False, quiet=False, debug=False)
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def cli_errors(flags: dict[str, str] | None = None) -> Callable[[F], F]:
+    """The error boundary of one command (see the module doc); ``flags`` maps options fields to
+    the command's flags where the names differ (``{"noise_sigma": "--noise"}``)."""
+    flag_map = flags or {}
+
+    def field_flag(field: str) -> str:
+        return flag_map.get(field, "--" + field.replace("_", "-"))
+
+    def decorate(fn: F) -> F:
+        @functools.wraps(fn)
+        def wrapper(*args: Any, **kwargs: Any) -> Any:
+            with contextlib.suppress(ValueError):  # not the main thread: leave SIGTERM alone
+                signal.signal(signal.SIGTERM, on_sigterm)
+            try:
+                with quiet_libraries(settings.verbose):
+                    return fn(*args, **kwargs)
+            except typer.Exit:
+                raise
+            except (Exception, KeyboardInterrupt, Terminated) as exc:
+                line, code = failure(exc, field_flag, settings.debug)
+                raise fail(line, json_out=bool(kwargs.get("json_out")), code=code) from None
+
+        return wrapper  # type: ignore[return-value]
+
+    return decorate
+
+
+def fail(message: str, *, json_out: bool = False, code: int = 2) -> typer.Exit:
+    """Write one error line (and ``{"error": ...}`` under --json); return the Exit to raise."""
+    if json_out:
+        print_json({"error": message})
+    sys.stderr.write(f"error: {message}\n")
+    sys.stderr.flush()
+    return typer.Exit(code=code)
