@@ -41,6 +41,10 @@ def check_writable(path: str | os.PathLike[str], *, force: bool) -> Path:
         ancestor = ancestor.parent
     if ancestor.exists() and not ancestor.is_dir():
         raise InputError(f"cannot write {p}: {ancestor} is not a folder")
+    try:  # can anything be created there? (root passes every permission check, /proc does not)
+        os.rmdir(tempfile.mkdtemp(prefix=".quadavoid-probe-", dir=ancestor))
+    except OSError as exc:
+        raise InputError(f"cannot write {p}: {ancestor} is not writable ({exc.strerror})") from None
     return p
 
 
@@ -182,6 +186,8 @@ def atomic_path(path: str | os.PathLike[str], *, force: bool) -> Iterator[Path]:
     On any exception the temporary file is removed and the target is left untouched.
     """
     target = check_writable(path, force=force)
+    if target.is_dir():
+        raise InputError(f"{target} is a folder; this output is a file")
     with _created_parents(target):
         fd, tmp_name = tempfile.mkstemp(
             prefix=f".{target.stem}.", suffix=f".tmp{target.suffix}", dir=target.parent

@@ -21,7 +21,7 @@ from quadavoid.calib.calibrate import (
 from quadavoid.calib.camera import Camera
 from quadavoid.calib.chessboard import Board
 from quadavoid.calib.synthetic import synthetic_views
-from quadavoid.errors import OptionsError
+from quadavoid.errors import InputError, OptionsError
 from quadavoid.fileio import check_writable
 from quadavoid.progress import ProgressFn, Stage
 from quadavoid.reports import json_ready
@@ -103,6 +103,8 @@ def calibrate(options: CalibrateOptions, progress: ProgressFn | None = None) -> 
             no board found, fewer than three usable views.
     """
     check_writable(options.out, force=options.force)  # fail before the long work, not after it
+    if options.out.is_dir():
+        raise InputError(f"{options.out} is a folder; the camera model is a file")
     calib_options = CalibrationOptions(
         board=options.target,
         fix_aspect=options.fix_aspect,

@@ -162,7 +162,13 @@ def reconstruct_sequence(
     def feature(k: int) -> Features:
         if k not in feats:
             tic = time.perf_counter()
-            feats[k] = extract_features(image(k), feature_options)
+            img = image(k)
+            if img.shape[:2] != (camera.height, camera.width):
+                raise ReconstructionError(
+                    f"{names[k]} is {img.shape[1]}×{img.shape[0]} px but the camera is "
+                    f"{camera.width}×{camera.height} px"
+                )
+            feats[k] = extract_features(img, feature_options)
             ftimes[k] = time.perf_counter() - tic
         return feats[k]
 

@@ -78,8 +78,8 @@ class FlyOptions:
         check_controller_name(self.controller)
         if not isinstance(self.wind, Wind):
             raise OptionsError("wind", f"must be a Wind, got {type(self.wind).__name__}")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int):
-            raise OptionsError("seed", f"must be an integer, got {self.seed!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise OptionsError("seed", f"must be an integer >= 0, got {self.seed!r}")
         for name in ("cruise_speed", "camera_rate_hz", "timeout_s"):
             _positive(name, getattr(self, name))
         check_real_inputs(self.frames, self.baseline_m, self.goal_distance_m, self.goal)

@@ -17,6 +17,7 @@ import csv
 import io
 import json
 import os
+import shutil
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -378,6 +379,7 @@ def run_campaign_folder(
     """
     controllers = tuple(controllers)
     _check(scenes, vision, controllers)
+    scene_drawer(seed, distribution)  # a bad distribution is an error before any folder exists
     executor = executor or ExecutorOptions()
     out = out_for_resume(out) if resume else Path(out)
     if out.exists() and not force and not is_empty_dir(out):
@@ -389,30 +391,41 @@ def run_campaign_folder(
         raise ResumeError(f"no interrupted campaign to resume for {out} (looked in {staging})")
     params = campaign_params(scenes, seed, vision, controllers, distribution)
     order = {c: k for k, c in enumerate(controllers)}
-    with FlightJournal.open(
-        staging, params, ROW_FIELDS, _row_key, parse_row, resume=resume, force=force
-    ) as journal:
-        result = run_campaign(
-            scenes,
-            seed=seed,
-            vision=vision,
-            controllers=controllers,
-            distribution=distribution,
-            executor=executor,
-            journal=journal,
-            progress=progress,
-            on_flight=on_flight,
-        )
-        journal.rewrite_sorted(lambda r: (int(r["scene"]), order[r["controller"]]))
-        written = {"flights": str(out / "flights.csv"), "params": str(out / "campaign.json")}
-        written["plot"] = str(out / "campaign.png")
-        write_with_atomic(staging / "campaign.png", lambda p: _plot(result, p), force=True)
-        written["summary"] = str(out / "summary.json")
-        summary = dict(result.summary, outputs=dict(written))
-        text = json.dumps(summary, indent=2, allow_nan=False) + "\n"
-        write_text_atomic(staging / "summary.json", text, force=True)
+    try:
+        with FlightJournal.open(
+            staging, params, ROW_FIELDS, _row_key, parse_row, resume=resume, force=force
+        ) as journal:
+            result = run_campaign(
+                scenes,
+                seed=seed,
+                vision=vision,
+                controllers=controllers,
+                distribution=distribution,
+                executor=executor,
+                journal=journal,
+                progress=progress,
+                on_flight=on_flight,
+            )
+            journal.rewrite_sorted(lambda r: (int(r["scene"]), order[r["controller"]]))
+            written = {"flights": str(out / "flights.csv"), "params": str(out / "campaign.json")}
+            written["plot"] = str(out / "campaign.png")
+            write_with_atomic(staging / "campaign.png", lambda p: _plot(result, p), force=True)
+            written["summary"] = str(out / "summary.json")
+            summary = dict(result.summary, outputs=dict(written))
+            text = json.dumps(summary, indent=2, allow_nan=False) + "\n"
+            write_text_atomic(staging / "summary.json", text, force=True)
+    except Exception:
+        # A failure (not an interruption) before any flight finished leaves no resume point.
+        if not resume and not _flown_any(staging):
+            shutil.rmtree(staging, ignore_errors=True)
+        raise
     publish(staging, out, force=force)
     return CampaignResult(result.rows, summary, result.wall_s, result.flown, written)
+
+
+def _flown_any(staging: Path) -> bool:
+    csv_path = staging / "flights.csv"
+    return csv_path.is_file() and len(csv_path.read_text().splitlines()) > 1
 
 
 def check_campaign_outputs(out_dir: Path, *, force: bool) -> None:

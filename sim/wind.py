@@ -72,6 +72,8 @@ class Wind:
         """
         if kind not in WIND_KINDS:
             raise OptionsError("kind", f"must be one of {', '.join(WIND_KINDS)}, got {kind!r}")
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise OptionsError("seed", f"must be an integer >= 0, got {seed!r}")
         speed = float(speed_m_s)
         if not math.isfinite(speed):
             raise OptionsError("speed_m_s", f"must be finite, got {speed_m_s!r}")
@@ -82,8 +84,6 @@ class Wind:
                 raise OptionsError("speed_m_s", f"is the gust σ and must be >= 0, got {speed}")
             return cls.gusts(sigma=speed, seed=seed)
         return cls.none()
-
-    from_cli = from_kind  # the former name, kept until every caller uses from_kind
 
     def arrays(self, batch: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``(mean (B,3), amp (B,3,K), freq (B,3,K), phase (B,3,K))`` for the kernels.
