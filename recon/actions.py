@@ -15,7 +15,7 @@ import numpy as np
 
 from quadavoid import checks
 from quadavoid.errors import OptionsError, OutputExistsError
-from quadavoid.fileio import check_writable
+from quadavoid.fileio import check_writable, staged_dir
 from quadavoid.progress import ProgressFn, Stage
 from quadavoid.recon.features import FeatureOptions
 from quadavoid.recon.sequence import SequenceReport, frame_pairs, reconstruct_sequence
@@ -295,17 +295,31 @@ def reconstruct_model(options: ReconstructOptions, progress: ProgressFn | None =
     attitude = None
     if options.attitude_deg is not None:
         attitude = tuple(float(a) for a in np.radians(options.attitude_deg))
-    seq_options = SequenceOptions(
-        overlap=options.overlap,
-        features=options.features,
-        two_view=options.two_view,
-        baseline_m=options.baseline_m,
-        attitude_rad=attitude,
-        position_m=options.position_m,
-        check_pycolmap=options.check == "pycolmap",
-        out_dir=options.out_dir,
-        rerun=options.rerun_path is not None,
-        force=options.force,
-        seed=options.two_view.seed,
-    )
-    return reconstruct_sequence_model(scene, options=seq_options, progress=progress)
+
+    def run(out_dir: Path | None) -> Any:
+        seq_options = SequenceOptions(
+            overlap=options.overlap,
+            features=options.features,
+            two_view=options.two_view,
+            baseline_m=options.baseline_m,
+            attitude_rad=attitude,
+            position_m=options.position_m,
+            check_pycolmap=options.check == "pycolmap",
+            out_dir=out_dir,
+            rerun=options.rerun_path is not None,
+            force=True,
+            seed=options.two_view.seed,
+        )
+        return reconstruct_sequence_model(scene, options=seq_options, progress=progress)
+
+    if options.out_dir is None:
+        return run(None)
+    # The folder is built beside its target and published whole, like the pairs mode's.
+    with staged_dir(options.out_dir, force=options.force) as staging:
+        report = run(staging)
+        prefix = str(staging)
+        report.files = {
+            k: str(options.out_dir) + v[len(prefix) :] if v.startswith(prefix) else v
+            for k, v in report.files.items()
+        }
+    return report

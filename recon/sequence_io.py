@@ -97,10 +97,14 @@ def write_sequence_outputs(
             )
     files["report"] = str(out / "sequence.json")
     report.files = files
+    doc = report.to_dict()
+    # Paths inside the folder are written relative to it: the folder may be published elsewhere.
+    doc["files"] = {
+        k: str(Path(v).relative_to(out)) if Path(v).is_relative_to(out) else v
+        for k, v in files.items()
+    }
     write_text_atomic(
-        out / "sequence.json",
-        json.dumps(report.to_dict(), indent=2, allow_nan=False) + "\n",
-        force=force,
+        out / "sequence.json", json.dumps(doc, indent=2, allow_nan=False) + "\n", force=force
     )
     return files
 
