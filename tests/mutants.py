@@ -44,9 +44,10 @@ class Mutant:
 # folder stands for its test files (sorted) that were not named before it; the runner expands
 # it, because pytest would fold a file named before its own folder back into folder order.
 SIM = (
+    "tests/sim/test_equations.py",
     "tests/sim/test_physics.py",
-    "tests/sim/test_ivp.py",
     "tests/sim/test_control.py",
+    "tests/sim/test_ivp.py",
     "tests/sim/test_batch.py",
     "tests/sim",
 )
@@ -72,6 +73,8 @@ RECON = (
 KERNELS = "sim/kernels.py"
 PARAMS = "sim/params.py"
 MEMBERSHIP = "avoidance/membership.py"
+ZONE = "avoidance/zone.py"
+FRAMES_PY = "frames.py"
 
 MUTANTS: tuple[Mutant, ...] = (
     # --- Eq. 9, rotation rows -----------------------------------------------------------------
@@ -139,17 +142,157 @@ MUTANTS: tuple[Mutant, ...] = (
         ((KERNELS, "- P[P_FD + 2] * x[5] / m - P[P_G]", "- P[P_FD + 2] * x[5] / m + P[P_G]"),),
         SIM,
     ),
+    Mutant(
+        "eq9_jr_gyro_q_row",
+        "Eq. 9: the q̇ row's J_r term with the wrong sign (ṗ row kept)",
+        ((KERNELS, "- jr * p * omega_r) / iy", "+ jr * p * omega_r) / iy"),),
+        SIM,
+    ),
+    Mutant(
+        "eq9_inertia_coupling_r",
+        "Eq. 9: ṙ row's pq(I_x − I_y) coupling written pq(I_y − I_x)",
+        ((KERNELS, "p * q * (ix - iy)", "p * q * (iy - ix)"),),
+        SIM,
+    ),
+    Mutant(
+        "eq9_pitch_torque_rotors",
+        "Eq. 9: pitch torque l·b(ω3² − ω1²) with the rotors swapped",
+        ((KERNELS, "arm * b * (s3 - s1)", "arm * b * (s1 - s3)"),),
+        SIM,
+    ),
+    Mutant(
+        "eq9_thrust_x_sign",
+        "Eq. 9: ẍ's (CφCψSθ + SφSψ) written (CφCψSθ − SφSψ)",
+        ((KERNELS, "(cphi * cpsi * sth + sphi * spsi)", "(cphi * cpsi * sth - sphi * spsi)"),),
+        SIM,
+    ),
+    Mutant(
+        "eq9_yaw_l_everywhere",
+        "Eq. 9 (erratum 8): the paper's l in U4, in the plant and the splitter alike",
+        (
+            (KERNELS, "+ d * (s1 + s3 - s2 - s4)", "+ arm * d * (s1 + s3 - s2 - s4)"),
+            (
+                KERNELS,
+                "yaw = min(max(u[3] / (4.0 * d), lo), hi)",
+                "yaw = min(max(u[3] / (4.0 * d * P[P_L]), lo), hi)",
+            ),
+            (KERNELS, "u_ach[3] = 4.0 * d * yaw", "u_ach[3] = 4.0 * d * P[P_L] * yaw"),
+        ),
+        SIM,
+    ),
+    Mutant(
+        "motor_back_emf_sign",
+        "motor: K(V + Kω)/R (back-EMF sign)",
+        ((KERNELS, "kk * (volt[j] - kk * w) / res", "kk * (volt[j] + kk * w) / res"),),
+        SIM,
+    ),
+    Mutant(
+        "motor_inverse_drops_drag",
+        "motor inverse: V = Kω (the R·d·ω²/K load term skipped)",
+        ((KERNELS, "v = kk * wc + P[P_R] * P[P_D] * wc * wc / kk + P", "v = kk * wc + P"),),
+        SIM,
+    ),
+    Mutant(
+        "eq10_no_tilt_compensation",
+        "Eq. 10: U1 without the 1/(cosθ·cosφ)",
+        ((KERNELS, "+ g) / (cphi * cth)", "+ g)"),),
+        SIM,
+    ),
+    Mutant(
+        "eq10_roll_d_sign",
+        "Eq. 10: roll K_d(φ̇ − φ̇_d) (D term sign)",
+        (
+            (
+                KERNELS,
+                "G[G_ROLL + 2] * (phi_r_dot - phi_dot)",
+                "G[G_ROLL + 2] * (phi_dot - phi_r_dot)",
+            ),
+        ),
+        SIM,
+    ),
+    Mutant(
+        "eq10_roll_uses_pitch_gains",
+        "Eq. 10: U2 with the θ row of Table 1 (swapped index)",
+        (
+            (
+                KERNELS,
+                "u[1] = G[G_ROLL] * e_phi + G[G_ROLL + 1] * c[1] + G[G_ROLL + 2]",
+                "u[1] = G[G_PITCH] * e_phi + G[G_PITCH + 1] * c[1] + G[G_PITCH + 2]",
+            ),
+        ),
+        SIM,
+    ),
+    Mutant(
+        "outer_roll_sign",
+        "outer loop: φ_d = atan(+a_l·cosθ_d/g) (lateral sign)",
+        (
+            (
+                KERNELS,
+                "phi_d = math.atan(-a_l * math.cos(th_d) / g)",
+                "phi_d = math.atan(a_l * math.cos(th_d) / g)",
+            ),
+        ),
+        SIM,
+    ),
+    Mutant(
+        "heading_mode_skips_mount",
+        "heading loop: cruise along body x, not the optical axis (mount yaw skipped)",
+        ((KERNELS, "heading = heading_from_yaw(psi)\n", "heading = psi\n"),),
+        SIM,
+    ),
+    Mutant(
+        "table1_ki_z",
+        "Table 1: K_iz 10 → 1",
+        ((PARAMS, "AxisGains(25.0, 10.0, 30.0, 0.1)", "AxisGains(25.0, 1.0, 30.0, 0.1)"),),
+        SIM,
+    ),
+    Mutant(
+        "table1_kd_yaw",
+        "Table 1: K_dψ 15 → 1.5",
+        ((PARAMS, "AxisGains(20.0, 0.1, 15.0, 0.5)", "AxisGains(20.0, 0.1, 1.5, 0.5)"),),
+        SIM,
+    ),
+    Mutant(
+        "table3_inertia_x",
+        "Table 3: I_x 0.0217 → 0.0271",
+        ((PARAMS, "(0.0217, 0.022, 0.0397)", "(0.0271, 0.022, 0.0397)"),),
+        SIM,
+    ),
+    Mutant(
+        "motor_kv",
+        "motor: 380 → 830 rpm/V",
+        ((PARAMS, "60.0 / (2.0 * math.pi * 380.0)", "60.0 / (2.0 * math.pi * 830.0)"),),
+        SIM,
+    ),
+    Mutant(
+        "motor_resistance",
+        "motor: R 0.17 → 0.71 Ω",
+        ((PARAMS, "R: float = 0.17", "R: float = 0.71"),),
+        SIM,
+    ),
+    Mutant(
+        "limiter_vmax",
+        "limiter: V_max 14.8 → 11.1 V (3S)",
+        ((PARAMS, "V_max: float = 14.8", "V_max: float = 11.1"),),
+        SIM,
+    ),
     # --- Eq. 7 ---------------------------------------------------------------------------------
     Mutant(
         "eq7_theta_rate_sign",
         "Eq. 7: θ̇ = cosφ·q + sinφ·r (sign of the r term)",
-        ((KERNELS, "out[7] = cphi * q - sphi * r", "out[7] = cphi * q + sphi * r"),),
+        ((KERNELS, "        cphi * q - sphi * r,\n", "        cphi * q + sphi * r,\n"),),
         SIM,
     ),
     Mutant(
         "eq7_phi_rate_sign",
         "Eq. 7: φ̇ = p − sinφ·tanθ·q + … (sign of the q term)",
-        ((KERNELS, "out[6] = p + sphi * tth * q", "out[6] = p - sphi * tth * q"),),
+        (
+            (
+                KERNELS,
+                "p + sphi * tth * q + cphi * tth * r,",
+                "p - sphi * tth * q + cphi * tth * r,",
+            ),
+        ),
         SIM,
     ),
     Mutant(
@@ -158,8 +301,8 @@ MUTANTS: tuple[Mutant, ...] = (
         (
             (
                 KERNELS,
-                "out[8] = (sphi * q + cphi * r) / cth",
-                "out[8] = (cphi * q + sphi * r) / cth",
+                "(sphi * q + cphi * r) / cth,",
+                "(cphi * q + sphi * r) / cth,",
             ),
         ),
         SIM,
@@ -337,6 +480,96 @@ MUTANTS: tuple[Mutant, ...] = (
         ((MEMBERSHIP, '"BR": (-90.0, -45.0, -25.0),', '"BR": (-90.0, -40.0, -25.0),'),),
         AVOID,
     ),
+    Mutant(
+        "table2_lba_far",
+        "Table 2: LBA / far cell GR → BR",
+        ((MEMBERSHIP, '"LBA": ("GR", "GR", "GR"),', '"LBA": ("GR", "GR", "BR"),'),),
+        AVOID,
+    ),
+    Mutant(
+        "table2_ra_near",
+        "Table 2: RA / near cell BR → GR",
+        ((MEMBERSHIP, '"RA": ("BR", "R", "LR"),', '"RA": ("GR", "R", "LR"),'),),
+        AVOID,
+    ),
+    Mutant(
+        "table2_zero_minus_zero",
+        "Table 2: Zero− / zero cell BR → R",
+        ((MEMBERSHIP, '"Zero-": ("GR", "BR", "R"),', '"Zero-": ("GR", "R", "R"),'),),
+        AVOID,
+    ),
+    Mutant(
+        "table2_mirror_gr_bl",
+        "left turn: GR mirrored to BL and BR to GL",
+        ((MEMBERSHIP, '"GR": "GL", "BR": "BL"', '"GR": "BL", "BR": "GL"'),),
+        AVOID,
+    ),
+    Mutant(
+        "membership_near_foot",
+        "distance set 'near' ends at 6 m instead of 5 m",
+        ((MEMBERSHIP, '"near": (0.0, 0.0, 5.0),', '"near": (0.0, 0.0, 6.0),'),),
+        AVOID,
+    ),
+    Mutant(
+        "membership_zero_plus_foot",
+        "θ set Zero+ ends at 30° instead of 45°",
+        ((MEMBERSHIP, '"Zero+": (0.0, 0.0, 45.0),', '"Zero+": (0.0, 0.0, 30.0),'),),
+        AVOID,
+    ),
+    Mutant(
+        "membership_lr_peak",
+        "heading set LR peaks at −15° instead of −10°",
+        ((MEMBERSHIP, '"LR": (-25.0, -10.0, 0.0),', '"LR": (-25.0, -15.0, 0.0),'),),
+        AVOID,
+    ),
+    Mutant(
+        "fig4_alpha_tie_right",
+        "Fig. 4 rule 1: a tie α1 = α2 turns right",
+        (
+            (
+                ZONE,
+                'turn="right" if alpha1 > alpha2 else "left"',
+                'turn="right" if alpha1 >= alpha2 else "left"',
+            ),
+        ),
+        AVOID,
+    ),
+    Mutant(
+        "fig4_alpha2_sign",
+        "Fig. 4: α2 taken as C's signed bearing (not measured to the right)",
+        (
+            (
+                ZONE,
+                "float(bearing[i_a]), float(-bearing[i_c])",
+                "float(bearing[i_a]), float(bearing[i_c])",
+            ),
+        ),
+        AVOID,
+    ),
+    Mutant(
+        "fig4_b_farthest",
+        "Fig. 4: B the farthest keypoint instead of the nearest",
+        ((ZONE, "i_b = int(np.argmin(dist))", "i_b = int(np.argmax(dist))"),),
+        AVOID,
+    ),
+    Mutant(
+        "corridor_left_is_right",
+        "corridor frame: 'left' of R→T pointing right",
+        ((ZONE, "left = np.array([-u[1], u[0]])", "left = np.array([u[1], -u[0]])"),),
+        AVOID,
+    ),
+    Mutant(
+        "command_change_sign",
+        "heading command: bearing − Δψ (sign of the fuzzy output)",
+        (
+            (
+                "avoidance/controller.py",
+                "wrap_angle(bearing + change), zone)",
+                "wrap_angle(bearing - change), zone)",
+            ),
+        ),
+        AVOID,
+    ),
     # --- Fig. 4 ---------------------------------------------------------------------------------
     Mutant(
         "fig4_alpha_rule",
@@ -429,6 +662,66 @@ MUTANTS: tuple[Mutant, ...] = (
         (("frames.py", "R[..., 2, 0] = -st", "R[..., 2, 0] = st"),),
         FRAMES,
     ),
+    Mutant(
+        "eq6_product_order",
+        "Eq. 6: R_mount·R(φ, θ, ψ) instead of R(φ, θ, ψ)·R_mount",
+        (
+            (
+                FRAMES_PY,
+                "rotation_from_euler(att[..., 0], att[..., 1], att[..., 2]) @ R_BODY_FROM_CAM",
+                "R_BODY_FROM_CAM @ rotation_from_euler(att[..., 0], att[..., 1], att[..., 2])",
+            ),
+        ),
+        FRAMES,
+    ),
+    Mutant(
+        "eq6_roll_yaw_swapped",
+        "Eq. 6: attitude read as (ψ, θ, φ) (swapped indices)",
+        (
+            (
+                FRAMES_PY,
+                "rotation_from_euler(att[..., 0], att[..., 1], att[..., 2])",
+                "rotation_from_euler(att[..., 2], att[..., 1], att[..., 0])",
+            ),
+        ),
+        FRAMES,
+    ),
+    Mutant(
+        "eq6_position_subtracted",
+        "Eq. 6: − [x_b, y_b, z_b] instead of +",
+        (
+            (
+                FRAMES_PY,
+                "return pts @ base_from_cam(attitude).T + pos",
+                "return pts @ base_from_cam(attitude).T - pos",
+            ),
+        ),
+        FRAMES,
+    ),
+    Mutant(
+        "world_from_cam_transposed",
+        "camera pose: T_world_from_body·R_mountᵀ",
+        (
+            (
+                FRAMES_PY,
+                "T[..., :3, :3] = T[..., :3, :3] @ R_BODY_FROM_CAM",
+                "T[..., :3, :3] = T[..., :3, :3] @ R_BODY_FROM_CAM.T",
+            ),
+        ),
+        FRAMES,
+    ),
+    Mutant(
+        "optical_axis_yaw_sign",
+        "optical-axis yaw −45° (the mount's sign lost in the derived constant)",
+        (
+            (
+                FRAMES_PY,
+                "math.atan2(R_BODY_FROM_CAM[1, 2], R_BODY_FROM_CAM[0, 2])",
+                "math.atan2(-R_BODY_FROM_CAM[1, 2], R_BODY_FROM_CAM[0, 2])",
+            ),
+        ),
+        FRAMES,
+    ),
     # --- recon: Eq. 2, Hartley, E, cheirality, Eq. 4 --------------------------------------------
     Mutant(
         "hartley_skipped",
@@ -494,6 +787,90 @@ MUTANTS: tuple[Mutant, ...] = (
         "svd_w_transposed_only",
         "E decomposition: both candidates use W (no Wᵀ)",
         (("recon/pose.py", "Rb = U @ _W.T @ Vt", "Rb = U @ _W @ Vt"),),
+        RECON,
+    ),
+    Mutant(
+        "hartley_no_centring",
+        "Hartley normalisation scales but does not move the centroid to 0",
+        (
+            (
+                "recon/epipolar.py",
+                "T[..., :2, 2] = -scale[..., None] * centroid",
+                "T[..., :2, 2] = 0.0 * centroid",
+            ),
+        ),
+        RECON,
+    ),
+    Mutant(
+        "hartley_denormalise_transposed",
+        "eight-point: F = T2·F̂·T1 instead of T2ᵀ·F̂·T1",
+        (
+            (
+                "recon/epipolar.py",
+                "F = np.swapaxes(T2, -1, -2) @ F_normed @ T1  # de-normalize",
+                "F = T2 @ F_normed @ T1  # de-normalize",
+            ),
+        ),
+        RECON,
+    ),
+    Mutant(
+        "eight_point_no_rank2",
+        "eight-point: the rank-2 constraint skipped",
+        (("recon/epipolar.py", "S[..., 2] = 0.0  # rank 2", "S[..., 2] = S[..., 2]  # rank 2"),),
+        RECON,
+    ),
+    Mutant(
+        "cheirality_camera1_only",
+        "cheirality: only camera 1's depth checked",
+        (("recon/pose.py", "front = (z1 > 0) & (z2 > 0)", "front = z1 > 0"),),
+        RECON,
+    ),
+    Mutant(
+        "depth_cam2_t_sign",
+        "cheirality: z2 = r3·X − t_z",
+        (("recon/pose.py", "+ t[..., None, 2]\n", "- t[..., None, 2]\n"),),
+        RECON,
+    ),
+    Mutant(
+        "eq4_rhs_sign",
+        "Eq. 4: right-hand side u·m34 − m14 (sign)",
+        (("recon/pose.py", "b = -A4[..., 3]", "b = A4[..., 3]"),),
+        RECON,
+    ),
+    Mutant(
+        "eq4_views_swapped",
+        "Eq. 4: camera 1's rows with camera 2's pixels and vice versa",
+        (
+            (
+                "recon/pose.py",
+                "for M, x in ((M1, x1), (M2, x2)):",
+                "for M, x in ((M1, x2), (M2, x1)):",
+            ),
+        ),
+        RECON,
+    ),
+    Mutant(
+        "eq1_rotation_transposed",
+        "Eq. 1: M = K[Rᵀ | t]",
+        (
+            (
+                "recon/pose.py",
+                "Rt = np.concatenate([R, np.asarray(t)",
+                "Rt = np.concatenate([np.swapaxes(R, -1, -2), np.asarray(t)",
+            ),
+        ),
+        RECON,
+    ),
+    Mutant(
+        "svd_t_sign_missing",
+        "E decomposition: −u3 candidates dropped (t always +u3)",
+        (
+            (
+                "recon/pose.py",
+                "t = np.stack([u3, -u3, u3, -u3], axis=-2)",
+                "t = np.stack([u3, u3, u3, u3], axis=-2)",
+            ),
+        ),
         RECON,
     ),
 )
