@@ -12,8 +12,18 @@ error, not a pass: the code it targets has changed and the entry must be rewritt
     python tests/mutants.py                        # every mutant (default test selection)
     python tests/mutants.py --only table2_la_zero  # one (repeat --only for more)
     python tests/mutants.py --slow                 # include the tests marked slow
+    python tests/mutants.py --baseline             # first check the selections pass unmutated
 
-Exit status: 0 all killed, 1 some survived, 2 a mutant does not apply or a run broke.
+The default selection: every mutant of the table, each against its own tests (the ``tests``
+column of ``--list``: the independent-reference tests of its equation first, then its package's
+folder), in one process (``-n 0``, so ``-x`` stops at the first failure) and, through the
+pyproject's ``-m 'not slow'``, without the tests marked slow. Mutants run one after another.
+A full default run takes about 20 minutes on a quiet 2-core machine (a killed mutant 5–35 s,
+most of it numba recompiling a mutated kernel).
+
+Exit status: 0 every selected mutant killed; 1 at least one survived (listed at the end);
+2 an entry's old text no longer occurs exactly once in its file (nothing is run; the entries are
+listed), the baseline fails, or a run broke (timeout, no tests collected).
 Not collected by pytest (no ``test_`` prefix).
 """
 
@@ -274,6 +284,66 @@ MUTANTS: tuple[Mutant, ...] = (
         "limiter_vmax",
         "limiter: V_max 14.8 → 11.1 V (3S)",
         ((PARAMS, "V_max: float = 14.8", "V_max: float = 11.1"),),
+        SIM,
+    ),
+    Mutant(
+        "eq10_d_on_body_rates",
+        "Eq. 10: K_d terms on p, q, r instead of the Euler rates of Eq. 7",
+        (
+            (
+                KERNELS,
+                "phi_dot, th_dot, psi_dot = euler_rates(sphi, cphi, sth, cth, x[9], x[10], x[11])",
+                "phi_dot, th_dot, psi_dot = x[9], x[10], x[11]",
+            ),
+        ),
+        SIM,
+    ),
+    Mutant(
+        "eq10_yaw_error_unwrapped",
+        "Eq. 10: e_ψ = ψ_r − ψ not wrapped (the long way round)",
+        ((KERNELS, "e_psi = wrap_angle(c[8] - psi)", "e_psi = c[8] - psi"),),
+        SIM,
+    ),
+    Mutant(
+        "pack_inertia_reversed",
+        "Table 3 packed as diag(I_z, I_y, I_x) (swapped index)",
+        ((PARAMS, "p[P_IX : P_IX + 3] = quad.inertia", "p[P_IX : P_IX + 3] = quad.inertia[::-1]"),),
+        SIM,
+    ),
+    Mutant(
+        "pack_drag_swapped",
+        "erratum 6 at the kernels: f_d and f_dm packed into each other's rows",
+        (
+            (
+                PARAMS,
+                "p[P_FD : P_FD + 3] = quad.drag_trans\n    p[P_FDM : P_FDM + 3] = quad.drag_rot",
+                "p[P_FD : P_FD + 3] = quad.drag_rot\n    p[P_FDM : P_FDM + 3] = quad.drag_trans",
+            ),
+        ),
+        SIM,
+    ),
+    Mutant(
+        "pack_kp_kd_swapped",
+        "Table 1 packed as (K_d, K_i, K_p)",
+        (
+            (
+                PARAMS,
+                "axis.kp, axis.ki, axis.kd, axis.i_limit",
+                "axis.kd, axis.ki, axis.kp, axis.i_limit",
+            ),
+        ),
+        SIM,
+    ),
+    Mutant(
+        "pack_roll_pitch_rows_swapped",
+        "Table 1: φ and θ rows given to each other's channel",
+        (
+            (
+                PARAMS,
+                "(G_ROLL, gains.roll),\n        (G_PITCH, gains.pitch),",
+                "(G_ROLL, gains.pitch),\n        (G_PITCH, gains.roll),",
+            ),
+        ),
         SIM,
     ),
     # --- Eq. 7 ---------------------------------------------------------------------------------
@@ -566,6 +636,48 @@ MUTANTS: tuple[Mutant, ...] = (
                 "avoidance/controller.py",
                 "wrap_angle(bearing + change), zone)",
                 "wrap_angle(bearing - change), zone)",
+            ),
+        ),
+        AVOID,
+    ),
+    Mutant(
+        "fuzzy_and_product",
+        "fuzzy AND as the product instead of Mamdani's min",
+        (("avoidance/_kernel.py", "w = min(mua[i], mud[j])", "w = mua[i] * mud[j]"),),
+        AVOID,
+    ),
+    Mutant(
+        "fuzzy_overlap_counted_twice",
+        "aggregation: the overlap of neighbouring clipped sets not subtracted (sum, not max)",
+        (
+            (
+                "avoidance/_kernel.py",
+                "area -= ao\n                moment -= mo",
+                "area -= 0.0 * ao\n                moment -= 0.0 * mo",
+            ),
+        ),
+        AVOID,
+    ),
+    Mutant(
+        "fuzzy_right_triangle_moment",
+        "centroid: the falling corner's centroid at 2/3 instead of 1/3 of its base",
+        (
+            (
+                "avoidance/_kernel.py",
+                "a3 * (xr + (q - xr) / 3.0)",
+                "a3 * (xr + 2.0 * (q - xr) / 3.0)",
+            ),
+        ),
+        AVOID,
+    ),
+    Mutant(
+        "mirror_theta_not_negated",
+        "left turn: the θ sets copied, not mirrored (θ → −θ)",
+        (
+            (
+                MEMBERSHIP,
+                "sets = tuple((n, (-c, -b, -a_)) for n, (a_, b, c) in a.sets)",
+                "sets = tuple((n, (a_, b, c)) for n, (a_, b, c) in a.sets)",
             ),
         ),
         AVOID,

@@ -297,6 +297,37 @@ def test_altitude_loop_matches_its_linear_model_and_the_second_order_pd_response
     assert np.polyfit(t[late], np.log(y[late]), 1)[0] == pytest.approx(s1, rel=0.03)
 
 
+def test_eq10_thrust_compensates_the_tilt():
+    """Eq. 10 (erratum 5) at a held tilt: U1 = m·g/(cos φ·cos θ) with every error zero, so the
+    thrust's vertical share cos φ·cos θ·U1 is exactly the weight and the altitude holds."""
+    phi, th, z0 = 0.3, -0.2, 5.0
+    x0 = sim.hover_state((0.0, 0.0, z0))
+    x0[6], x0[7] = phi, th
+    r = sim.simulate(x0, mode="attitude", ref=(phi, th, 0.0, z0), duration=1.0)
+    m, g = TABLE_3["m"], TABLE_3["g"]
+    assert r.aux[0, 0] == pytest.approx(m * g / (math.cos(phi) * math.cos(th)), rel=1e-12)
+    # Uncompensated, the weight would exceed the lift by m·g·(1 − cos φ cos θ) (0.63 m/s²):
+    # centimetres of sag within the second; compensated, only the drag of the sideways drift.
+    assert np.max(np.abs(r.state[:, 2] - z0)) < 1e-3
+
+
+def test_eq10_d_terms_differentiate_the_euler_angles():
+    """Eq. 10's K_d terms act on φ̇, θ̇, ψ̇ (not on the body rates p, q, r): with every
+    reference at the current attitude, U2..U4 = −K_d·(φ̇, θ̇, ψ̇). The Euler rates come from
+    the body rates by inverting ω = (φ̇ − sθ·ψ̇, cφ·θ̇ + sφ·cθ·ψ̇, −sφ·θ̇ + cφ·cθ·ψ̇)."""
+    phi, th, psi, z0 = 0.2, 0.3, 0.4, 5.0
+    omega = np.array([0.1, -0.2, 0.5])
+    x0 = sim.hover_state((0.0, 0.0, z0))
+    x0[6:9], x0[9:12] = (phi, th, psi), omega
+    r = sim.simulate(x0, mode="attitude", ref=(phi, th, psi, z0), duration=0.01)
+    sf, cf, st_, ct = math.sin(phi), math.cos(phi), math.sin(th), math.cos(th)
+    body_from_rates = np.array([[1.0, 0.0, -st_], [0.0, cf, sf * ct], [0.0, -sf, cf * ct]])
+    rates = np.linalg.solve(body_from_rates, omega)
+    kd = np.array([TABLE_1[a][2] for a in ("roll", "pitch", "yaw")])
+    np.testing.assert_allclose(r.aux[0, 1:4], -kd * rates, rtol=1e-12)
+    assert np.all(np.abs(rates - omega) > 0.02)  # the two readings differ here
+
+
 def test_roll_loop_matches_its_linear_model():
     p0, dt, n = 0.05, 1e-3, 2000
     x0 = sim.hover_state((0.0, 0.0, 5.0))
