@@ -74,6 +74,12 @@ FRAMES = (
     "tests/recon",
     "tests/sim",
 )
+LOOP = (
+    "tests/sim/test_controllers.py",
+    "tests/sim/test_loop.py",
+    "tests/sim/test_features.py",
+    "tests/sim",
+)
 RECON = (
     "tests/recon/test_epipolar.py",
     "tests/recon/test_pose.py",
@@ -833,6 +839,42 @@ MUTANTS: tuple[Mutant, ...] = (
             ),
         ),
         FRAMES,
+    ),
+    Mutant(
+        "loop_zone_heading_is_yaw",
+        "closed loop: the zone told the yaw ψ as the direction of travel (mount yaw skipped)",
+        (
+            (
+                "sim/controllers.py",
+                "points, position, heading_from_yaw(state[8]), self.goal",
+                "points, position, state[8], self.goal",
+            ),
+        ),
+        LOOP,
+    ),
+    Mutant(
+        "in_view_rotation_transposed",
+        "camera view: world points rotated by R_cwᵀ (a transposed rotation)",
+        (
+            (
+                "sim/vision.py",
+                "pc = points @ T_cw[:3, :3].T + T_cw[:3, 3]",
+                "pc = points @ T_cw[:3, :3] + T_cw[:3, 3]",
+            ),
+        ),
+        LOOP,
+    ),
+    Mutant(
+        "kernel_heading_twin_sign",
+        "the kernels' heading_from_yaw: ψ − 45° (the jitted twin's sign)",
+        (
+            (
+                KERNELS,
+                "return wrap_angle(psi + OPTICAL_AXIS_YAW_RAD)",
+                "return wrap_angle(psi - OPTICAL_AXIS_YAW_RAD)",
+            ),
+        ),
+        SIM,
     ),
     # --- recon: Eq. 2, Hartley, E, cheirality, Eq. 4 --------------------------------------------
     Mutant(

@@ -106,3 +106,17 @@ def test_baselines_and_registry():
     with pytest.raises(OptionsError, match="unknown controller 'magic'") as info:
         make_controller("magic", GOAL)
     assert info.value.field == "controller"
+
+
+@pytest.mark.parametrize(("nose_deg", "kept"), [(90.0, True), (-90.0, False)])
+def test_fuzzy_zone_looks_along_the_optical_axis_not_the_yaw(nose_deg, kept):
+    """Hand-worked: a box at x ∈ [−4, −2], y ∈ [1, 2], behind R on the way to GOAL (+x). It is
+    ahead only of a nose looking +y (the vector to its centre, (−3, 1.5), makes 63° with +y and
+    117° with −y). The yaw ψ = heading − 45° would look at 45° (or −135°), and get both wrong."""
+    s = state_at_origin()
+    s[8] = yaw_from_heading(math.radians(nose_deg))
+    decision = FuzzyController(GOAL).decide(0.0, s, box(-4.0, -2.0, 1.0, 2.0))
+    obstacles = decision.zone.obstacles
+    assert (len(obstacles) == 1) is kept
+    if kept:
+        np.testing.assert_allclose(np.sort(obstacles[0].hull_xy[:, 0])[[0, -1]], [-4.0, -2.0])
