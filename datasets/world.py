@@ -424,7 +424,7 @@ def _check_path(source: str, path: CameraPath, obstacles: list[Obstacle]) -> Non
         for ob in obstacles:
             if ob.signed_distance(point[None])[0] <= 0.0:
                 raise DatasetError(
-                    f"{source} [path] {end} {point.tolist()} lies inside obstacle {ob.name!r}"
+                    f"{source} [path] {end} {point.tolist()} lies inside an obstacle ({ob.name!r})"
                 )
 
 

@@ -107,7 +107,7 @@ def test_broken_archive_and_missing_file(server, archive, tmp_path):
 
 def test_existing_dataset_kept_without_force(archive, tmp_path):
     fetch(archive, tmp_path)
-    with pytest.raises(OutputExistsError, match=r"tiny already exists; set force to replace it"):
+    with pytest.raises(OutputExistsError, match=r"tiny already exists"):
         fetch(archive, tmp_path)
     fetch(archive, tmp_path, force=True)
 

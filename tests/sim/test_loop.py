@@ -188,8 +188,10 @@ def test_potential_field_turns_away_and_is_silent_when_clear():
 
 
 def test_goal_inside_an_obstacle_is_refused():
+    # The goal (20, 20, 3) is 0.1 m from the box's face x = 20.1: outside the box (the scene
+    # file is valid) but within the vehicle's 0.3 m radius, so the mission cannot end there.
     spec = load_world("demo", textures=False).spec | {
-        "box": [{"center": [20.0, 20.0, 2.0], "size": [2.0, 2.0, 4.0]}]
+        "box": [{"center": [21.1, 20.0, 2.0], "size": [2.0, 2.0, 4.0]}]
     }
     with pytest.raises(SimulationError, match="inside an obstacle"):
         fly_world(world_from_spec(spec, textures=False), LoopOptions(vision="oracle"))
