@@ -92,8 +92,9 @@ def _centroid(s, oa, ob, oc):
 
 
 @numba.njit(**_NJIT)
-def _eval_one(d, th, dlo, dstep, dsamp, alo, astep, asamp, rule_out, oa, ob, oc, ulo, uhi,
-              mud, mua, s):
+def _eval_one(
+    d, th, dlo, dstep, dsamp, alo, astep, asamp, rule_out, oa, ob, oc, ulo, uhi, mud, mua, s
+):
     _interp_row(d, dlo, dstep, dsamp.shape[0], dsamp, mud)
     _interp_row(th, alo, astep, asamp.shape[0], asamp, mua)
     for k in range(s.shape[0]):
@@ -114,31 +115,87 @@ def evaluate_scalar(d, th, dlo, dstep, dsamp, alo, astep, asamp, rule_out, oa, o
     mud = np.empty(dsamp.shape[1])
     mua = np.empty(asamp.shape[1])
     s = np.empty(oa.shape[0])
-    return _eval_one(d, th, dlo, dstep, dsamp, alo, astep, asamp, rule_out, oa, ob, oc, ulo, uhi,
-                     mud, mua, s)
+    return _eval_one(
+        d, th, dlo, dstep, dsamp, alo, astep, asamp, rule_out, oa, ob, oc, ulo, uhi, mud, mua, s
+    )
 
 
 @numba.njit(**_NJIT)
-def _batch_range(start, stop, d, th, dlo, dstep, dsamp, alo, astep, asamp, rule_out, oa, ob, oc,
-                 ulo, uhi, out, area):
+def _batch_range(
+    start,
+    stop,
+    d,
+    th,
+    dlo,
+    dstep,
+    dsamp,
+    alo,
+    astep,
+    asamp,
+    rule_out,
+    oa,
+    ob,
+    oc,
+    ulo,
+    uhi,
+    out,
+    area,
+):
     mud = np.empty(dsamp.shape[1])
     mua = np.empty(asamp.shape[1])
     s = np.empty(oa.shape[0])
     for n in range(start, stop):
-        out[n], area[n] = _eval_one(d[n], th[n], dlo, dstep, dsamp, alo, astep, asamp, rule_out,
-                                    oa, ob, oc, ulo, uhi, mud, mua, s)
+        out[n], area[n] = _eval_one(
+            d[n],
+            th[n],
+            dlo,
+            dstep,
+            dsamp,
+            alo,
+            astep,
+            asamp,
+            rule_out,
+            oa,
+            ob,
+            oc,
+            ulo,
+            uhi,
+            mud,
+            mua,
+            s,
+        )
 
 
 @numba.njit(**_NJIT)
-def evaluate_batch(d, th, dlo, dstep, dsamp, alo, astep, asamp, rule_out, oa, ob, oc, ulo, uhi,
-                   out, area):
-    _batch_range(0, d.shape[0], d, th, dlo, dstep, dsamp, alo, astep, asamp, rule_out, oa, ob,
-                 oc, ulo, uhi, out, area)
+def evaluate_batch(
+    d, th, dlo, dstep, dsamp, alo, astep, asamp, rule_out, oa, ob, oc, ulo, uhi, out, area
+):
+    _batch_range(
+        0,
+        d.shape[0],
+        d,
+        th,
+        dlo,
+        dstep,
+        dsamp,
+        alo,
+        astep,
+        asamp,
+        rule_out,
+        oa,
+        ob,
+        oc,
+        ulo,
+        uhi,
+        out,
+        area,
+    )
 
 
 @numba.njit(parallel=True, **_NJIT)
-def evaluate_batch_parallel(d, th, dlo, dstep, dsamp, alo, astep, asamp, rule_out, oa, ob, oc,
-                            ulo, uhi, out, area):
+def evaluate_batch_parallel(
+    d, th, dlo, dstep, dsamp, alo, astep, asamp, rule_out, oa, ob, oc, ulo, uhi, out, area
+):
     # Contiguous chunks, one per thread-sized slice; each chunk owns its scratch arrays.
     n = d.shape[0]
     chunks = 64
@@ -147,5 +204,23 @@ def evaluate_batch_parallel(d, th, dlo, dstep, dsamp, alo, astep, asamp, rule_ou
         start = c * size
         stop = min(n, start + size)
         if start < stop:
-            _batch_range(start, stop, d, th, dlo, dstep, dsamp, alo, astep, asamp, rule_out, oa,
-                         ob, oc, ulo, uhi, out, area)
+            _batch_range(
+                start,
+                stop,
+                d,
+                th,
+                dlo,
+                dstep,
+                dsamp,
+                alo,
+                astep,
+                asamp,
+                rule_out,
+                oa,
+                ob,
+                oc,
+                ulo,
+                uhi,
+                out,
+                area,
+            )

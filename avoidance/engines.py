@@ -106,8 +106,20 @@ class _Compiled:
     out_names: tuple[str, ...] = field(default=())
 
     def args(self) -> tuple:
-        return (self.dlo, self.dstep, self.dsamp, self.alo, self.astep, self.asamp,
-                self.rule_out, self.oa, self.ob, self.oc, self.ulo, self.uhi)
+        return (
+            self.dlo,
+            self.dstep,
+            self.dsamp,
+            self.alo,
+            self.astep,
+            self.asamp,
+            self.rule_out,
+            self.oa,
+            self.ob,
+            self.oc,
+            self.ulo,
+            self.uhi,
+        )
 
 
 def _compile(system: FuzzySystem) -> _Compiled:
@@ -143,9 +155,19 @@ def _compile(system: FuzzySystem) -> _Compiled:
     for d_name, a_name, out in system.table.rules():
         rule_out[angle_row[a_name], dist_col[d_name]] = index[out]
     return _Compiled(
-        system.distance.lo, system.distance.step, np.ascontiguousarray(system.distance.sampled()),
-        system.angle.lo, system.angle.step, np.ascontiguousarray(system.angle.sampled()),
-        rule_out, oa, ob, oc, heading.lo, heading.hi, names,
+        system.distance.lo,
+        system.distance.step,
+        np.ascontiguousarray(system.distance.sampled()),
+        system.angle.lo,
+        system.angle.step,
+        np.ascontiguousarray(system.angle.sampled()),
+        rule_out,
+        oa,
+        ob,
+        oc,
+        heading.lo,
+        heading.hi,
+        names,
     )
 
 

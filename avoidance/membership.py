@@ -173,9 +173,7 @@ class Variable:
         for set_name, abc in self.sets:
             if set_name == name:
                 return abc
-        raise AvoidanceError(
-            f"unknown set {name!r} of {self.name}; valid: {', '.join(self.names)}"
-        )
+        raise AvoidanceError(f"unknown set {name!r} of {self.name}; valid: {', '.join(self.names)}")
 
     def membership(self, name: str, x: np.ndarray | float) -> np.ndarray:
         """Exact triangular membership of ``x`` in set ``name`` (any shape)."""

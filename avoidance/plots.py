@@ -29,8 +29,9 @@ def _draw_variable(ax: Any, var: Variable, title: str) -> None:
         ax.plot(u, samples[:, j], lw=1.6, label=name)
         # Label at the triangle's centroid: Zero− and Zero+ share their peak.
         x_label = sum(var.breakpoints(name)) / 3.0
-        ax.annotate(name, (x_label, 1.0), textcoords="offset points", xytext=(0, 4), ha="center",
-                    fontsize=8)
+        ax.annotate(
+            name, (x_label, 1.0), textcoords="offset points", xytext=(0, 4), ha="center", fontsize=8
+        )
     ax.set_xlim(var.lo, var.hi)
     ax.set_ylim(0.0, 1.15)
     ax.set_xlabel(f"{var.name} [{var.unit}]")
@@ -70,8 +71,10 @@ def surface_figure(d: np.ndarray, theta: np.ndarray, z: np.ndarray, turn: str) -
     fig.colorbar(cs, ax=ax, label="heading change [deg] (> 0 left, < 0 right)")
     ax.set_xlabel("d [m]")
     ax.set_ylabel("θ [deg] (> 0: B left of R→T)")
-    ax.set_title(f"control surface, {turn} turn (Table 2{' mirrored' if turn == 'left' else ''})",
-                 fontsize=10)
+    ax.set_title(
+        f"control surface, {turn} turn (Table 2{' mirrored' if turn == 'left' else ''})",
+        fontsize=10,
+    )
     fig.tight_layout()
     return fig
 

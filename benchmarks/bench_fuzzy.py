@@ -79,8 +79,12 @@ def bench_clustering(rng: np.random.Generator) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--agree", type=int, default=0,
-                        help="also compare this many random inputs against scikit-fuzzy")
+    parser.add_argument(
+        "--agree",
+        type=int,
+        default=0,
+        help="also compare this many random inputs against scikit-fuzzy",
+    )
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
     rng = np.random.default_rng(args.seed)
@@ -102,6 +106,7 @@ def main(argv: list[str] | None = None) -> int:
             for i in range(start[0], start[0] + n):
                 engine.evaluate(d[i], th[i])
             start[0] += n
+
         return run
 
     skfuzzy_s = _median_per_call(sk_calls(ref_cached), n_ref, repeats)
@@ -139,6 +144,7 @@ def main(argv: list[str] | None = None) -> int:
         def run(n):
             for _ in range(n):
                 ours.evaluate_batch(big_d, big_th, parallel=parallel)
+
         return run
 
     batch_s = _median_per_call(batch(True), 1, 5) / big_d.size
@@ -152,8 +158,11 @@ def main(argv: list[str] | None = None) -> int:
         for turn in ("right", "left"):
             da = rng.uniform(0.0, 16.5, args.agree)
             ta = rng.uniform(-180.0, 180.0, args.agree)
-            diffs.append(np.abs(ours.evaluate_batch(da, ta, turn)[0]
-                                - ref.evaluate_batch(da, ta, turn)[0]).max())
+            diffs.append(
+                np.abs(
+                    ours.evaluate_batch(da, ta, turn)[0] - ref.evaluate_batch(da, ta, turn)[0]
+                ).max()
+            )
             compared += args.agree
 
     clustering = bench_clustering(rng)
@@ -171,18 +180,25 @@ def main(argv: list[str] | None = None) -> int:
         "agreement_inputs_compared": int(compared),
         "clustering": clustering,
     }
-    print(f"scikit-fuzzy compute(): {result['skfuzzy_us']:.0f} µs/call (cache=True, novel inputs),"
-          f" {result['skfuzzy_nocache_us']:.0f} µs (cache=False),"
-          f" array path {result['skfuzzy_array_us_per_eval']:.0f} µs/element")
-    print(f"ours: {result['ours_us']:.2f} µs/call (heading_change), "
-          f"{result['ours_evaluate_us']:.2f} µs (evaluate)  → speedup {result['speedup']:.0f}×")
-    print(f"ours batched: {result['batch_evals_per_s']:.3g} evals/s threaded, "
-          f"{result['batch_evals_per_s_single_thread']:.3g} single thread")
-    print(f"max |ours − scikit-fuzzy| = {result['max_abs_diff_deg']:.2e}° over "
-          f"{compared} inputs")
-    print(f"clustering {clustering['points']} points: scipy {clustering['scipy_ms']:.1f} ms, "
-          f"open3d {clustering['open3d_ms']:.1f} ms (+{clustering['open3d_import_s']:.2f} s "
-          f"import), same result: {clustering['same_clusters']}")
+    print(
+        f"scikit-fuzzy compute(): {result['skfuzzy_us']:.0f} µs/call (cache=True, novel inputs),"
+        f" {result['skfuzzy_nocache_us']:.0f} µs (cache=False),"
+        f" array path {result['skfuzzy_array_us_per_eval']:.0f} µs/element"
+    )
+    print(
+        f"ours: {result['ours_us']:.2f} µs/call (heading_change), "
+        f"{result['ours_evaluate_us']:.2f} µs (evaluate)  → speedup {result['speedup']:.0f}×"
+    )
+    print(
+        f"ours batched: {result['batch_evals_per_s']:.3g} evals/s threaded, "
+        f"{result['batch_evals_per_s_single_thread']:.3g} single thread"
+    )
+    print(f"max |ours − scikit-fuzzy| = {result['max_abs_diff_deg']:.2e}° over {compared} inputs")
+    print(
+        f"clustering {clustering['points']} points: scipy {clustering['scipy_ms']:.1f} ms, "
+        f"open3d {clustering['open3d_ms']:.1f} ms (+{clustering['open3d_import_s']:.2f} s "
+        f"import), same result: {clustering['same_clusters']}"
+    )
     print(json.dumps(result))
     return 0
 
