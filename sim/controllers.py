@@ -11,7 +11,12 @@ None to hand back to the simulator's waypoint logic (fly to the goal).
 * :class:`StraightController` (``none``) — the baseline that flies straight to the goal and
   does not look;
 * :class:`PotentialController` (``potential``) — a reactive baseline on the same points: the goal
-  attracts, every point within ``influence_m`` repels with Khatib's (1/ρ − 1/ρ₀)/ρ² law.
+  attracts, every point within ``influence_m`` repels with Khatib's (1/ρ − 1/ρ₀)/ρ² law;
+* :class:`VfhController` (``vfh``) — VFH+ (Ulrich & Borenstein 1998) on the same points
+  (:mod:`quadavoid.avoidance.vfh`);
+* :class:`~quadavoid.sim.fuzzy_plus.FuzzyPlusController` (``fuzzy-plus``) — the paper's zone,
+  Fig. 4 and Table 2 plus switchable additions (side feasibility, the extent A/C, hysteresis
+  between consecutive obstacles, the obstacle's top).
 
 They live in ``sim`` rather than ``avoidance`` because they speak the simulator's language
 (its state layout, time, the yaw → optical-axis mount); ``avoidance`` stays the paper's pure
@@ -23,7 +28,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
@@ -37,9 +42,13 @@ from quadavoid.avoidance import (
     command_from_zone,
     obstacle_zone,
 )
+from quadavoid.avoidance.vfh import VfhOptions, vfh_step
 from quadavoid.errors import OptionsError
 from quadavoid.frames import heading_from_yaw
 from quadavoid.sim.params import SimulationError
+
+if TYPE_CHECKING:
+    from quadavoid.sim.fuzzy_plus import FuzzyPlusOptions
 
 FLY_TO_TARGET = Manoeuvre.FLY_TO_TARGET.value
 
@@ -208,12 +217,50 @@ class PotentialController:
         return Decision(FLY_TO_TARGET if heading is None else "repel", heading)
 
 
+class VfhController:
+    """VFH+ once per frame: histograms → candidates → the least-cost direction of travel.
+
+    The binary histogram's previous frame (the τ_low/τ_high hysteresis) and the previously
+    chosen sector (the μ3 term) are the controller's state. With nothing blocked in the binary
+    histogram it flies to the goal; otherwise it cruises along the chosen direction.
+    """
+
+    looks = True
+
+    def __init__(self, goal: np.ndarray, options: VfhOptions | None = None):
+        self.goal = np.asarray(goal, dtype=np.float64)
+        self.options = options or VfhOptions()
+        self.binary: np.ndarray | None = None
+        self.sector: int | None = None
+
+    def decide(self, t: float, state: np.ndarray, points: np.ndarray) -> Decision:
+        try:
+            step = vfh_step(
+                points, state[0:3], heading_from_yaw(state[8]), self.goal,
+                self.binary, self.sector, self.options,
+            )  # fmt: skip
+        except AvoidanceError as exc:
+            raise SimulationError(f"VFH+ failed at t={t:.2f} s: {exc}") from exc
+        self.binary, self.sector = step.binary, step.sector
+        if not step.blocked:
+            return Decision(FLY_TO_TARGET, None)
+        return Decision("steer", step.direction)
+
+
 @dataclass(frozen=True)
 class ControllerOptions:
     """Every controller's parameters; each factory takes the part it needs."""
 
     fuzzy: FuzzyOptions = field(default_factory=FuzzyOptions)
     potential: PotentialOptions = field(default_factory=PotentialOptions)
+    vfh: VfhOptions = field(default_factory=VfhOptions)
+    fuzzy_plus: FuzzyPlusOptions = field(default_factory=lambda: _fuzzy_plus().FuzzyPlusOptions())
+
+
+def _fuzzy_plus():
+    from quadavoid.sim import fuzzy_plus
+
+    return fuzzy_plus
 
 
 # name → factory(goal (3,), options): the one place a controller name is turned into an object.
@@ -221,6 +268,8 @@ CONTROLLERS: dict[str, Callable[[np.ndarray, ControllerOptions], Controller]] = 
     "fuzzy": lambda goal, o: FuzzyController(goal, o.fuzzy),
     "none": lambda goal, o: StraightController(),
     "potential": lambda goal, o: PotentialController(goal, o.potential),
+    "vfh": lambda goal, o: VfhController(goal, o.vfh),
+    "fuzzy-plus": lambda goal, o: _fuzzy_plus().FuzzyPlusController(goal, o.fuzzy_plus),
 }
 
 

@@ -1,0 +1,244 @@
+"""``fuzzy-plus``: the paper's controller (zone, Fig. 4, Table 2) with switchable additions.
+
+The paper's fuzzy output depends only on (d, θ) of the nearest point B and the side on α1 > α2.
+Four additions, each a switch of :class:`FuzzyPlusOptions` so that a campaign can measure what
+each one buys (all off is the paper's controller with its side hysteresis, ``fuzzy``):
+
+* ``feasibility`` — a side is taken only if it can be flown: no point of the zone lies within
+  the tightest turn's reach on that side (closer than r + clearance to the centre of that side's
+  turning circle, r the turn radius — VFH+'s mask test), and the gap between the zone and the
+  nearest other obstacle on that side is at least ``min_side_gap_m``. A side that fails is
+  swapped for the other when the other passes; when both fail the paper's choice stands.
+* ``extent`` — the command clears the zone's extreme point on the chosen side: a left turn
+  heads at least to the bearing of A plus arcsin(clearance / |RA|), a right turn at most to the
+  bearing of C minus arcsin(clearance / |RC|); Table 2's heading is kept when it turns further.
+* ``obstacle_hysteresis`` — a fresh side choice is measured from the vehicle's current heading
+  rather than from R→T: the side whose clearing heading (as ``extent``) is the smaller turn
+  from where the vehicle already points. Straight at the target this is the paper's α1 > α2
+  (the larger angle is the longer way round); turned away after one obstacle it keeps the
+  vehicle from swinging across the next one.
+* ``top`` — the obstacle's top: points are kept from ``slab_below_m`` under the flight altitude
+  (a box whose top is just under the altitude keeps enough points to be seen), and a zone whose
+  highest point lies more than ``fly_over_m`` under the altitude is flown over (dropped, and the
+  zone recomputed without it).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from quadavoid.avoidance import (
+    AvoidanceError,
+    CompiledEngine,
+    Manoeuvre,
+    Zone,
+    command_from_zone,
+    obstacle_zone,
+)
+from quadavoid.errors import OptionsError
+from quadavoid.frames import heading_from_yaw, wrap_angle
+from quadavoid.sim.params import SimulationError
+
+SWITCHES = ("feasibility", "extent", "obstacle_hysteresis", "top")
+
+
+@dataclass(frozen=True)
+class FuzzyPlusOptions:
+    """The additions' switches and their parameters (lengths in metres)."""
+
+    feasibility: bool = True
+    extent: bool = True
+    obstacle_hysteresis: bool = True
+    top: bool = True
+    # The paper controller's side hysteresis and corridor (sim.controllers.FuzzyOptions).
+    commit_release_s: float = 1.0
+    switch_margin_deg: float = 10.0
+    corridor_half_width_m: float = 2.0
+    min_gap_m: float = 2.0
+    # The vehicle's tightest turn at cruise: v / ψ̇_max = 1.5 m/s / 0.5 rad/s.
+    turn_radius_m: float = 3.0
+    # Distance kept from the zone's points: vehicle radius 0.3 m + 0.5 m margin.
+    clearance_m: float = 0.8
+    # A side whose gap to the next obstacle is narrower than this is closed: the vehicle's
+    # 0.6 m plus 0.4 m on each side.
+    min_side_gap_m: float = 1.4
+    # Other obstacles count for a side's gap only when nearer than the zone's far edge + this.
+    gap_lookahead_m: float = 3.0
+    slab_below_m: float = 2.0  # top: points kept down to this under the altitude
+    slab_above_m: float = 1.0  # top: and up to this above it
+    fly_over_m: float = 0.8  # top: a zone whose top is this far under the altitude is flown over
+
+    def __post_init__(self) -> None:
+        for name in SWITCHES:
+            if not isinstance(getattr(self, name), bool):
+                raise OptionsError(f"fuzzy_plus.{name}", "must be true or false")
+        for name in ("corridor_half_width_m", "turn_radius_m", "slab_below_m", "slab_above_m"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise OptionsError(f"fuzzy_plus.{name}", f"must be finite and > 0, got {v}")
+        for name in (
+            "commit_release_s", "switch_margin_deg", "min_gap_m", "clearance_m",
+            "min_side_gap_m", "gap_lookahead_m", "fly_over_m",
+        ):  # fmt: skip
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise OptionsError(f"fuzzy_plus.{name}", f"must be finite and ≥ 0, got {v}")
+
+    def only(self, *switches: str) -> FuzzyPlusOptions:
+        """These options with exactly ``switches`` on (the ablation's rows)."""
+        for s in switches:
+            if s not in SWITCHES:
+                raise OptionsError("fuzzy_plus", f"unknown switch {s!r}; known: {SWITCHES}")
+        return replace(self, **{s: s in switches for s in SWITCHES})
+
+
+def _clearing_heading(p: np.ndarray, position: np.ndarray, clearance: float, side: str) -> float:
+    """The heading that passes the point ``p`` on ``side`` at ``clearance`` (tangent line)."""
+    rel = p[:2] - position[:2]
+    dist = float(np.hypot(*rel))
+    bearing = math.atan2(rel[1], rel[0])
+    off = math.asin(min(clearance / max(dist, 1e-9), 1.0))
+    return wrap_angle(bearing + off if side == "left" else bearing - off)
+
+
+def _min_distance(a: np.ndarray, b: np.ndarray, cap: int = 150) -> float:
+    """Smallest horizontal distance between two point sets (subsampled evenly to ``cap``)."""
+    a = a[:: max(1, len(a) // cap), :2]
+    b = b[:: max(1, len(b) // cap), :2]
+    diff = a[:, None, :] - b[None, :, :]
+    return float(np.sqrt((diff**2).sum(axis=2)).min())
+
+
+class FuzzyPlusController:
+    """Section 4 (zone → side → Table 2 → heading) with the additions switched on in
+    :class:`FuzzyPlusOptions` (see the module docstring)."""
+
+    looks = True
+
+    def __init__(self, goal: np.ndarray, options: FuzzyPlusOptions | None = None, engine=None):
+        from quadavoid.avoidance import ZoneOptions
+
+        self.goal = np.asarray(goal, dtype=np.float64)
+        self.options = o = options or FuzzyPlusOptions()
+        self.engine = engine or CompiledEngine()
+        self.zone_options = ZoneOptions(
+            corridor_half_width_m=o.corridor_half_width_m,
+            min_gap_m=o.min_gap_m,
+            vertical_margin_m=None if o.top else 1.0,
+        )
+        self.side: str | None = None
+        self.clear_since = -math.inf
+
+    # -- the zone ----------------------------------------------------------------------------
+
+    def _zone(self, points: np.ndarray, position: np.ndarray, heading: float) -> Zone:
+        o = self.options
+        if not o.top:
+            return obstacle_zone(points, position, heading, self.goal, self.zone_options)
+        dz = points[:, 2] - position[2]
+        pts = points[(dz >= -o.slab_below_m) & (dz <= o.slab_above_m)]
+        for _ in range(4):
+            zone = obstacle_zone(pts, position, heading, self.goal, self.zone_options)
+            if zone.geometry is None:
+                return zone
+            top = max(zone.obstacles[i].z_max for i in zone.zone)
+            if top >= position[2] - o.fly_over_m:
+                return zone
+            # Low enough to fly over: forget it and look again.
+            drop = np.concatenate([zone.obstacles[i].points_in_base for i in zone.zone])
+            from scipy.spatial import cKDTree
+
+            dist, _ = cKDTree(drop).query(pts, distance_upper_bound=1e-9)
+            pts = pts[~np.isfinite(dist)]
+        return obstacle_zone(pts, position, heading, self.goal, self.zone_options)
+
+    # -- the side ----------------------------------------------------------------------------
+
+    def _zone_points(self, zone: Zone) -> np.ndarray:
+        return np.concatenate([zone.obstacles[i].points_in_base for i in zone.zone])
+
+    def _feasible(self, zone: Zone, position: np.ndarray, heading: float, side: str) -> bool:
+        o = self.options
+        pts = self._zone_points(zone)
+        rel = pts[:, :2] - position[:2]
+        c, s = math.cos(heading), math.sin(heading)
+        r = o.turn_radius_m
+        centre = np.array([-r * s, r * c]) if side == "left" else np.array([r * s, -r * c])
+        if (np.hypot(*(rel - centre).T) < r + o.clearance_m).any():
+            return False  # the tightest turn to that side passes too close to the zone
+        g = zone.geometry
+        edge = g.A if side == "left" else g.C
+        u = (self.goal[:2] - position[:2]) / max(np.linalg.norm(self.goal[:2] - position[:2]), 1e-9)
+        left = np.array([-u[1], u[0]])
+        edge_bearing = math.atan2((edge[:2] - position[:2]) @ left, (edge[:2] - position[:2]) @ u)
+        far = float(np.hypot(*rel.T).max()) + o.gap_lookahead_m
+        for i, ob in enumerate(zone.obstacles):
+            if i in zone.zone:
+                continue
+            q = ob.points_in_base[:, :2] - position[:2]
+            if np.hypot(*q.T).min() > far:
+                continue
+            b = np.arctan2(q @ left, q @ u)
+            beyond = b.max() > edge_bearing if side == "left" else b.min() < edge_bearing
+            if beyond and _min_distance(pts, ob.points_in_base) < o.min_side_gap_m:
+                return False
+        return True
+
+    def _side(self, zone: Zone, position: np.ndarray, heading: float, t: float) -> str:
+        o = self.options
+        g = zone.geometry
+        side = g.turn  # section 4, rule 1
+        if o.obstacle_hysteresis and self.side is None:
+            cost = {
+                s: abs(wrap_angle(_clearing_heading(p, position, o.clearance_m, s) - heading))
+                for s, p in (("left", g.A), ("right", g.C))
+            }
+            side = "left" if cost["left"] < cost["right"] else "right"
+        if self.side is not None and side != self.side:
+            lead = g.alpha1 - g.alpha2 if side == "right" else g.alpha2 - g.alpha1
+            if lead < math.radians(o.switch_margin_deg):
+                side = self.side  # the committed side, as the paper's controller keeps it
+        if o.feasibility:
+            other = "left" if side == "right" else "right"
+            if not self._feasible(zone, position, heading, side) and self._feasible(
+                zone, position, heading, other
+            ):
+                side = other
+        return side
+
+    def decide(self, t: float, state: np.ndarray, points: np.ndarray):
+        from quadavoid.sim.controllers import FLY_TO_TARGET, Decision
+
+        o = self.options
+        if self.side is not None and t - self.clear_since >= o.commit_release_s:
+            self.side = None
+        position = state[0:3]
+        heading = heading_from_yaw(state[8])
+        try:
+            zone = self._zone(
+                np.asarray(points, dtype=np.float64).reshape(-1, 3), position, heading
+            )
+            g = zone.geometry
+            if g is None:
+                return Decision(FLY_TO_TARGET, None, math.nan, math.nan, zone)
+            side = self._side(zone, position, heading, t)
+            command = command_from_zone(zone, position, self.goal, self.engine, side)
+        except AvoidanceError as exc:
+            raise SimulationError(f"avoidance failed at t={t:.2f} s: {exc}") from exc
+        cmd = command.heading_cmd
+        if o.extent:
+            bearing = math.atan2(self.goal[1] - position[1], self.goal[0] - position[0])
+            edge = g.A if side == "left" else g.C
+            clear = _clearing_heading(edge, position, o.clearance_m, side)
+            # Compare as turns from R→T: left positive; keep whichever turns further.
+            if side == "left" and wrap_angle(clear - bearing) > wrap_angle(cmd - bearing):
+                cmd = clear
+            if side == "right" and wrap_angle(clear - bearing) < wrap_angle(cmd - bearing):
+                cmd = clear
+        self.side = side
+        self.clear_since = t
+        name = Manoeuvre.TURN_LEFT.value if side == "left" else Manoeuvre.TURN_RIGHT.value
+        return Decision(name, cmd, g.d, g.theta, zone)
