@@ -35,6 +35,9 @@ _KEYS = {
         "pole",
         "wind",
         "vision",
+        "gap_fraction",
+        "gaps",
+        "walls",
     },
     "blocking": {"along", "offset"},
     "others": {"along", "offset"},
@@ -42,6 +45,8 @@ _KEYS = {
     "pole": {"radius", "height"},
     "wind": {"gust_sigma"},
     "vision": {"pixel_sigma", "dropout"},
+    "gaps": {"width"},
+    "walls": {"offset", "thickness", "height"},
 }
 
 
@@ -131,9 +136,13 @@ _BOUNDS = {
     ("wind", "gust_sigma"): (0.0, np.inf),
     ("vision", "pixel_sigma"): (0.0, np.inf),
     ("vision", "dropout"): (0.0, 1.0),
+    ("gaps", "width"): (0.0, np.inf),
+    ("walls", "offset"): (0.0, np.inf),
+    ("walls", "thickness"): (0.0, np.inf),
+    ("walls", "height"): (0.0, np.inf),
 }
-_SIZES = {"width", "height", "radius"}
-_SCALARS = {"pole_fraction": (0.0, 1.0), "clear_ends_m": (0.0, np.inf)}
+_SIZES = {"width", "height", "radius", "thickness", "offset"}
+_SCALARS = {"pole_fraction": (0.0, 1.0), "clear_ends_m": (0.0, np.inf), "gap_fraction": (0.0, 1.0)}
 
 
 def _range(where: str, value: Any) -> tuple[float, float]:
@@ -180,11 +189,13 @@ def _draw(dist: dict[str, Any], base: SyntheticWorld, seed: int, index: int) -> 
     left = np.array([-along_dir[1], along_dir[0]])
     line = a + np.linspace(0.0, 1.0, 400)[:, None] * (d - a)
     lo, hi = (int(v) for v in dist.get("obstacles", [1, 3]))
+    line_yaw = float(np.arctan2(along_dir[1], along_dir[0]))
     for _attempt in range(100):
         spec = copy.deepcopy(base.spec)
         spec["seed"] = int(rng.integers(1 << 31))
         spec["name"] = f"campaign-{seed}-{index}"
         spec["box"], spec["pole"] = [], []
+        placed: list[tuple[float, float, float]] = []  # (fraction along, offset, half-width across)
         n = int(rng.integers(lo, hi + 1))
         for k in range(n):
             table = "blocking" if k == 0 else "others"
@@ -193,9 +204,24 @@ def _draw(dist: dict[str, Any], base: SyntheticWorld, seed: int, index: int) -> 
             pole = rng.random() < float(dist.get("pole_fraction", 0.3))
             if pole:
                 r = _u(rng, dist, "pole", "radius")
-                if k == 0:
-                    offset = float(np.clip(offset, -0.8 * r, 0.8 * r))  # must block the line
-                xy = a[:2] + s * (d - a)[:2] + offset * left
+                half = r
+            else:
+                w = _u(rng, dist, "box", "width")
+                h = _u(rng, dist, "box", "height")
+                yaw_deg = _u(rng, dist, "box", "yaw_deg")
+                rel = np.deg2rad(yaw_deg) - line_yaw  # the square's turn against the line
+                half = w / 2 * (abs(np.cos(rel)) + abs(np.sin(rel)))  # its half-extent across
+            if k == 0:  # must block the line
+                lim = 0.8 * r if pole else 0.4 * w
+                offset = float(np.clip(offset, -lim, lim))
+            elif "gaps" in dist and rng.random() < float(dist.get("gap_fraction", 0.0)):
+                # Beside an earlier obstacle, at the same station, with a gap across the line.
+                s, off_j, half_j = placed[int(rng.integers(len(placed)))]
+                gap = _u(rng, dist, "gaps", "width")
+                offset = off_j + (1 if rng.random() < 0.5 else -1) * (half_j + gap + half)
+            placed.append((s, offset, half))
+            xy = a[:2] + s * (d - a)[:2] + offset * left
+            if pole:
                 spec["pole"].append(
                     {
                         "name": f"pole{k}",
@@ -205,24 +231,21 @@ def _draw(dist: dict[str, Any], base: SyntheticWorld, seed: int, index: int) -> 
                     }
                 )
             else:
-                w = _u(rng, dist, "box", "width")
-                if k == 0:
-                    offset = float(np.clip(offset, -0.4 * w, 0.4 * w))
-                xy = a[:2] + s * (d - a)[:2] + offset * left
-                h = _u(rng, dist, "box", "height")
                 spec["box"].append(
                     {
                         "name": f"box{k}",
                         "center": [*xy.tolist(), h / 2],
                         "size": [w, w, h],
-                        "yaw_deg": _u(rng, dist, "box", "yaw_deg"),
+                        "yaw_deg": yaw_deg,
                     }
                 )
         world = world_from_spec(spec, textures=False)
         ends = world.clearance(np.array([a, d]))
+        if "walls" in dist:
+            spec["box"] += _walls(rng, dist, a, d, left, line_yaw)
         if world.clearance(line).min() < 0.3 and ends.min() > float(dist.get("clear_ends_m", 2.0)):
             break
-    else:  # pragma: no cover - the default ranges always succeed within a few draws
+    else:  # pragma: no cover - the shipped ranges always succeed within a few draws
         raise DatasetError(f"could not draw campaign scene {index} from {dist['_path']}")
     return CampaignScene(
         index=index,
@@ -232,3 +255,33 @@ def _draw(dist: dict[str, Any], base: SyntheticWorld, seed: int, index: int) -> 
         pixel_sigma=_u(rng, dist, "vision", "pixel_sigma"),
         dropout=_u(rng, dist, "vision", "dropout"),
     )
+
+
+def _walls(
+    rng: np.random.Generator,
+    dist: dict[str, Any],
+    a: np.ndarray,
+    d: np.ndarray,
+    left: np.ndarray,
+    line_yaw: float,
+) -> list[dict[str, Any]]:
+    """Two side walls parallel to A → D, their inner faces ``offset`` from the line, running
+    4 m past both ends (the corridor of Fig. 10). Not counted by ``clear_ends_m``: they run
+    beside A and D, not across them."""
+    length = float(np.linalg.norm((d - a)[:2])) + 8.0
+    mid = (a[:2] + d[:2]) / 2
+    out = []
+    for side, sign in (("left", 1.0), ("right", -1.0)):
+        offset = _u(rng, dist, "walls", "offset")
+        thick = _u(rng, dist, "walls", "thickness")
+        h = _u(rng, dist, "walls", "height")
+        xy = mid + sign * (offset + thick / 2) * left
+        out.append(
+            {
+                "name": f"wall-{side}",
+                "center": [*xy.tolist(), h / 2],
+                "size": [length, thick, h],
+                "yaw_deg": float(np.degrees(line_yaw)),
+            }
+        )
+    return out
