@@ -279,7 +279,9 @@ def fly(
     out: Path = Opt(Path("flight"), "--out", "-o", help="Folder for flight.json and the rest."),
     scene: str = Opt("demo", help="Built-in scene, a .toml scene file or a folder of frames."),
     vision: str = Opt(None, help="render, points or oracle (default render; real: points)."),
-    controller: str = Opt("fuzzy", help="fuzzy (the paper's), none or potential."),
+    controller: str = Opt(
+        "fuzzy", help="fuzzy (the paper's), fuzzy-plus, vfh (VFH+), potential or none."
+    ),
     plot: bool = Opt(False, "--plot", help="Also trajectory.png: our Fig. 10."),
     rerun: Path = Opt(None, "--rerun", help="Save a rerun recording (.rrd)."),
     wind: str = Opt("none", help="Wind model: none, constant or gusts."),
@@ -340,8 +342,13 @@ def campaign(
     workers: int = Opt(1, help="Local worker processes."),
     cluster: str = Opt(None, help="Dask: local:K, or a scheduler address tcp://HOST:PORT."),
     resume: Path = Opt(None, help="Continue this interrupted campaign (same parameters)."),
-    distribution: str = Opt("default", help="Scene distribution: 'default' or a .toml file."),
-    controllers: str = Opt("fuzzy,none,potential", help="Comma-separated controllers."),
+    distribution: str = Opt(
+        "default", help="Scene distribution: default, dense, forest, walls or a .toml file."
+    ),
+    controllers: str = Opt(
+        "fuzzy,none,potential",
+        help="Comma-separated controllers: fuzzy, fuzzy-plus, vfh, potential, none.",
+    ),
     json_out: bool = json_opt(),
     force: bool = force_opt(),
 ) -> None:

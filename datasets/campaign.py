@@ -74,7 +74,14 @@ def distribution_file(name_or_path: str | os.PathLike[str]) -> Path:
         return p
     candidate = Path(str(resources.files("quadavoid.datasets") / "distributions" / f"{p}.toml"))
     if not candidate.is_file():
-        raise DatasetError(f"unknown distribution {str(p)!r}; give a .toml file or 'default'")
+        shipped = sorted(
+            f.name[: -len(".toml")]
+            for f in (resources.files("quadavoid.datasets") / "distributions").iterdir()
+            if f.name.endswith(".toml")
+        )
+        raise DatasetError(
+            f"unknown distribution {str(p)!r}; give a .toml file or one of {', '.join(shipped)}"
+        )
     return candidate
 
 
@@ -215,10 +222,15 @@ def _draw(dist: dict[str, Any], base: SyntheticWorld, seed: int, index: int) -> 
                 lim = 0.8 * r if pole else 0.4 * w
                 offset = float(np.clip(offset, -lim, lim))
             elif "gaps" in dist and rng.random() < float(dist.get("gap_fraction", 0.0)):
-                # Beside an earlier obstacle, at the same station, with a gap across the line.
-                s, off_j, half_j = placed[int(rng.integers(len(placed)))]
+                # Beside an earlier obstacle's station, with a gap across the line to the
+                # outermost obstacle there on a random side.
+                s = placed[int(rng.integers(len(placed)))][0]
                 gap = _u(rng, dist, "gaps", "width")
-                offset = off_j + (1 if rng.random() < 0.5 else -1) * (half_j + gap + half)
+                row = [(o, h) for t, o, h in placed if t == s]
+                if rng.random() < 0.5:
+                    offset = max(o + h for o, h in row) + gap + half
+                else:
+                    offset = min(o - h for o, h in row) - gap - half
             placed.append((s, offset, half))
             xy = a[:2] + s * (d - a)[:2] + offset * left
             if pole:

@@ -25,7 +25,7 @@ from quadavoid.datasets.world import World, load_world
 from quadavoid.errors import OptionsError
 from quadavoid.fileio import atomic_path, staged_dir
 from quadavoid.sim.campaign import CampaignResult, run_campaign, run_campaign_folder
-from quadavoid.sim.controllers import CONTROLLERS, check_controller_name
+from quadavoid.sim.controllers import CAMPAIGN_CONTROLLERS, check_controller_name
 from quadavoid.sim.executors import ExecutorOptions
 from quadavoid.sim.loop import LoopFlight, LoopOptions, fly_world
 from quadavoid.sim.loop_output import write_loop_flight
@@ -237,7 +237,7 @@ class CampaignOptions:
     # scheduler address ("tcp://host:8786"). Results do not depend on it either.
     cluster: str | None = None
     distribution: str | Path = "default"  # a distribution name or .toml file (datasets/)
-    controllers: tuple[str, ...] = tuple(CONTROLLERS)  # flown on every scene, in this order
+    controllers: tuple[str, ...] = CAMPAIGN_CONTROLLERS  # flown on every scene, in this order
     resume: bool = False  # continue the interrupted campaign of ``out`` (same parameters)
     force: bool = False  # replace existing outputs
 

@@ -29,7 +29,7 @@ import numpy as np
 from quadavoid.datasets.campaign import CampaignScene, distribution_file, scene_drawer
 from quadavoid.errors import OptionsError
 from quadavoid.fileio import check_writable, is_empty_dir, write_text_atomic, write_with_atomic
-from quadavoid.sim.controllers import CONTROLLERS
+from quadavoid.sim.controllers import CAMPAIGN_CONTROLLERS
 from quadavoid.sim.executors import ExecutorOptions, open_executor
 from quadavoid.sim.features import narrowest_gap_m
 from quadavoid.sim.journal import (
@@ -267,7 +267,7 @@ def run_campaign(
     seed: int = 0,
     vision: str = "points",
     workers: int = 1,
-    controllers: tuple[str, ...] = tuple(CONTROLLERS),
+    controllers: tuple[str, ...] = CAMPAIGN_CONTROLLERS,
     distribution: str | os.PathLike[str] = "default",
     on_flight: Callable[[dict[str, Any]], None] | None = None,
     executor: ExecutorOptions | None = None,
@@ -358,7 +358,7 @@ def run_campaign_folder(
     *,
     seed: int = 0,
     vision: str = "points",
-    controllers: tuple[str, ...] = tuple(CONTROLLERS),
+    controllers: tuple[str, ...] = CAMPAIGN_CONTROLLERS,
     distribution: str | os.PathLike[str] = "default",
     executor: ExecutorOptions | None = None,
     resume: bool = False,

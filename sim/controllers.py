@@ -273,6 +273,11 @@ CONTROLLERS: dict[str, Callable[[np.ndarray, ControllerOptions], Controller]] = 
 }
 
 
+# What a campaign flies unless told otherwise: the paper's controller and the two cheapest
+# baselines (``vfh`` and ``fuzzy-plus`` are asked for by name).
+CAMPAIGN_CONTROLLERS = ("fuzzy", "none", "potential")
+
+
 def check_controller_name(name: str, field_name: str = "controller") -> None:
     """Raise :class:`OptionsError` (naming ``field_name``) unless ``name`` is registered."""
     if name not in CONTROLLERS:

@@ -42,7 +42,7 @@ class LoopOptions:
     """How the loop runs (vision rate, memory, safety radius) and which controller flies."""
 
     vision: str = "render"  # render, points or oracle (quadavoid.sim.vision.VISION)
-    controller: str = "fuzzy"  # fuzzy, none or potential (quadavoid.sim.controllers.CONTROLLERS)
+    controller: str = "fuzzy"  # a name in quadavoid.sim.controllers.CONTROLLERS
     camera_rate_hz: float = 10.0  # frames per second the vision source is asked for
     hold_s: float = 1.0  # a failed frame reuses the last points for at most this long [s]
     memory_s: float = 1.0  # points from frames this recent are kept together [s]

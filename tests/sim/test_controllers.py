@@ -101,7 +101,7 @@ def test_baselines_and_registry():
     # The potential field pushes away from a point left of the line: a heading right of +x.
     d = PotentialController(GOAL).decide(0.0, s, np.array([[3.0, 0.5, 2.0]]))
     assert d.name == "repel" and d.heading < 0
-    assert set(CONTROLLERS) == {"fuzzy", "none", "potential"}
+    assert set(CONTROLLERS) == {"fuzzy", "none", "potential", "vfh", "fuzzy-plus"}
     assert isinstance(make_controller("none", GOAL), StraightController)
     with pytest.raises(OptionsError, match="unknown controller 'magic'") as info:
         make_controller("magic", GOAL)
