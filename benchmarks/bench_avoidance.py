@@ -126,15 +126,6 @@ def main() -> None:
     result: dict[str, Any] = {"workers": args.workers, "load_average": list(os.getloadavg())}
     with tempfile.TemporaryDirectory(prefix="bench_avoidance_") as tmp:
         root = args.out or Path(tmp)
-        if args.ablation_scenes > 0:
-            tic = time.perf_counter()
-            result["ablation"] = {
-                "distribution": args.ablation_distribution,
-                "variants": ablation(args.ablation_distribution, args.ablation_scenes,
-                                     args.workers),
-                "wall_s": time.perf_counter() - tic,
-            }  # fmt: skip
-            print(json.dumps({"ablation": result["ablation"]}), flush=True)
         for dist in args.distributions.split(","):
             n = args.default_scenes if dist == "default" else args.hard_scenes
             if n <= 0:
@@ -158,6 +149,15 @@ def main() -> None:
                                         "wall_s": time.perf_counter() - tic,
                                         "controllers": _table(r.summary)}  # fmt: skip
             print(json.dumps({"default_render": result["default_render"]}), flush=True)
+    if args.ablation_scenes > 0:
+        tic = time.perf_counter()
+        result["ablation"] = {
+            "distribution": args.ablation_distribution,
+            "variants": ablation(args.ablation_distribution, args.ablation_scenes,
+                                 args.workers),
+            "wall_s": time.perf_counter() - tic,
+        }  # fmt: skip
+        print(json.dumps({"ablation": result["ablation"]}), flush=True)
     result["load_average_end"] = list(os.getloadavg())
     print(json.dumps(result))
 
