@@ -1,0 +1,23 @@
+"""The ordering that is clear-cut on every distribution, on a handful of scenes each: the
+straight line hits the obstacle that blocks it by construction, fuzzy-plus reaches the goal
+clear of every obstacle on the same scene, wind and noise (points vision)."""
+
+import pytest
+
+from quadavoid.datasets.campaign import scene_drawer
+from quadavoid.sim.campaign import fly_task
+
+SCENES = {"default": (0, 1), "dense": (0,), "forest": (0,), "walls": (0,)}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("distribution", sorted(SCENES))
+def test_fuzzy_plus_gets_through_where_the_straight_line_collides(distribution):
+    draw = scene_drawer(0, distribution)
+    for i in SCENES[distribution]:
+        scene = draw(i)
+        straight = fly_task(scene, "none", "points")
+        plus = fly_task(scene, "fuzzy-plus", "points")
+        assert straight["collision"] and not straight["success"], (distribution, i)
+        assert plus["success"] and not plus["collision"], (distribution, i, plus["status"])
+        assert plus["min_clearance_m"] > 0.3 > straight["min_clearance_m"]

@@ -1,0 +1,108 @@
+"""fuzzy-plus: each addition on hand-worked geometry, and all of them off is the paper's
+controller (``fuzzy``) decision for decision."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from quadavoid.avoidance import CompiledEngine
+from quadavoid.errors import OptionsError
+from quadavoid.frames import yaw_from_heading
+from quadavoid.sim.controllers import FuzzyController
+from quadavoid.sim.fuzzy_plus import FuzzyPlusController, FuzzyPlusOptions
+
+from .test_controllers import box
+
+GOAL = np.array([20.0, 0.0, 3.0])
+FULL = FuzzyPlusOptions()
+
+
+def state(heading_deg: float = 0.0, z: float = 3.0) -> np.ndarray:
+    s = np.zeros(16)
+    s[2] = z
+    s[8] = yaw_from_heading(math.radians(heading_deg))
+    return s
+
+
+def test_extent_clears_the_rightmost_point():
+    # A wide box at 8 m, y from −9 to 10: α1 = 51.3° > α2 = 48.4° → right. Table 2 at d = 8,
+    # θ = 0 gives −49.26°; C = (8, −9) needs atan2(−9, 8) − asin(0.8 / |RC|) = −52.18°.
+    pts = box(8.0, 9.0, -9.0, 10.0, 0.0, 5.0, h=0.5)
+    clear = math.degrees(math.atan2(-9, 8) - math.asin(0.8 / math.hypot(8, 9)))
+    table2 = CompiledEngine().heading_change(8.0, 0.0, "right")
+    assert clear < table2  # the extent turns further
+    plain = FuzzyPlusController(GOAL, FULL.only()).decide(0.0, state(), pts)
+    assert plain.name == "turn_right"
+    assert math.degrees(plain.heading) == pytest.approx(table2, abs=1e-6)
+    d = FuzzyPlusController(GOAL, FULL.only("extent")).decide(0.0, state(), pts)
+    assert math.degrees(d.heading) == pytest.approx(clear, abs=1e-6)
+
+
+# Heading −30° (turned right by an earlier obstacle), a box at x 4–4.5, y −1.5…1:
+# α1 = atan(1/4) = 14.0° < α2 = atan(1.5/4) = 20.6° → the paper turns left. The left turning
+# circle's centre (−3 sin(−30°), 3 cos(−30°)) = (1.5, 2.598) is 2.97 m from (4, 1) < r + 0.8 =
+# 3.8 m: left cannot be flown; the right centre (−1.5, −2.598) is 5.61 m from (4, −1.5): right can.
+TURNED = box(4.0, 4.5, -1.5, 1.0, 0.0, 5.0)
+
+
+def test_paper_side_without_additions():
+    assert FuzzyPlusController(GOAL, FULL.only()).decide(0.0, state(-30), TURNED).name == (
+        "turn_left"
+    )
+
+
+def test_feasibility_swaps_to_the_side_that_fits_the_turn():
+    d = FuzzyPlusController(GOAL, FULL.only("feasibility")).decide(0.0, state(-30), TURNED)
+    assert d.name == "turn_right"
+
+
+def test_obstacle_hysteresis_measures_the_side_from_the_current_heading():
+    # Right clears C = (4, −1.5) at −20.56° − asin(0.8/4.27) = −31.4°: 1.4° from the heading;
+    # left clears A = (4, 1) at 14.0° + asin(0.8/4.12) = 25.2°: 55° away.
+    d = FuzzyPlusController(GOAL, FULL.only("obstacle_hysteresis")).decide(0.0, state(-30), TURNED)
+    assert d.name == "turn_right"
+    # Heading straight at the target it is the paper's rule: the box of the first test → right.
+    wide = box(8.0, 9.0, -9.0, 10.0, 0.0, 5.0, h=0.5)
+    assert (
+        FuzzyPlusController(GOAL, FULL.only("obstacle_hysteresis")).decide(0.0, state(), wide).name
+        == "turn_right"
+    )
+
+
+def test_top_flies_over_a_low_box_and_keeps_clear_of_a_taller_one():
+    # Top at 2.1 m, altitude 3 m: the sphere of 0.3 m clears it by 0.6 m. The paper's slab
+    # (3 ± 1 m) keeps its top face and turns (α1 = α2: a tie goes left); the top switch flies
+    # over it (2.1 < 3 − fly_over_m = 2.2).
+    low = box(6.0, 7.0, -1.0, 1.0, 0.0, 2.1)
+    assert FuzzyPlusController(GOAL, FULL.only()).decide(0.0, state(), low).name == "turn_left"
+    over = FuzzyPlusController(GOAL, FULL.only("top")).decide(0.0, state(), low)
+    assert over.name == "fly_to_target" and over.heading is None
+    # Top at 2.5 m, above 2.2 m: kept and avoided.
+    taller = box(6.0, 7.0, -1.0, 1.0, 0.0, 2.5)
+    assert FuzzyPlusController(GOAL, FULL.only("top")).decide(0.0, state(), taller).name in (
+        "turn_left", "turn_right",
+    )  # fmt: skip
+
+
+def test_all_switches_off_is_the_paper_controller():
+    paper = FuzzyController(GOAL)
+    plus = FuzzyPlusController(GOAL, FULL.only())
+    frames = [box(6.0, 7.0, -1.5, 1.0), box(6.0, 7.0, -1.0, 1.5), box(6.0, 7.0, -1.0, 4.0),
+              np.zeros((0, 3)), box(5.0, 6.0, -1.0, 1.5)]  # fmt: skip
+    for k, (t, pts) in enumerate(zip((0.0, 0.1, 0.2, 0.3, 1.5), frames, strict=True)):
+        a = paper.decide(t, state(z=3.0), pts)
+        b = plus.decide(t, state(z=3.0), pts)
+        assert (a.name, a.d, a.theta) == (b.name, b.d, b.theta) or math.isnan(a.d), k
+        assert (a.heading is None) == (b.heading is None), k
+        if a.heading is not None:
+            assert a.heading == pytest.approx(b.heading, abs=1e-12), k
+
+
+def test_options():
+    with pytest.raises(OptionsError, match="unknown switch"):
+        FULL.only("magic")
+    with pytest.raises(OptionsError, match=r"fuzzy_plus\.turn_radius_m"):
+        FuzzyPlusOptions(turn_radius_m=0.0)
