@@ -28,7 +28,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Protocol
+from typing import Protocol
 
 import numpy as np
 
@@ -45,10 +45,8 @@ from quadavoid.avoidance import (
 from quadavoid.avoidance.vfh import VfhOptions, vfh_step
 from quadavoid.errors import OptionsError
 from quadavoid.frames import heading_from_yaw
+from quadavoid.sim.fuzzy_plus import FuzzyPlusController, FuzzyPlusOptions
 from quadavoid.sim.params import SimulationError
-
-if TYPE_CHECKING:
-    from quadavoid.sim.fuzzy_plus import FuzzyPlusOptions
 
 FLY_TO_TARGET = Manoeuvre.FLY_TO_TARGET.value
 
@@ -254,13 +252,7 @@ class ControllerOptions:
     fuzzy: FuzzyOptions = field(default_factory=FuzzyOptions)
     potential: PotentialOptions = field(default_factory=PotentialOptions)
     vfh: VfhOptions = field(default_factory=VfhOptions)
-    fuzzy_plus: FuzzyPlusOptions = field(default_factory=lambda: _fuzzy_plus().FuzzyPlusOptions())
-
-
-def _fuzzy_plus():
-    from quadavoid.sim import fuzzy_plus
-
-    return fuzzy_plus
+    fuzzy_plus: FuzzyPlusOptions = field(default_factory=FuzzyPlusOptions)
 
 
 # name → factory(goal (3,), options): the one place a controller name is turned into an object.
@@ -269,7 +261,7 @@ CONTROLLERS: dict[str, Callable[[np.ndarray, ControllerOptions], Controller]] = 
     "none": lambda goal, o: StraightController(),
     "potential": lambda goal, o: PotentialController(goal, o.potential),
     "vfh": lambda goal, o: VfhController(goal, o.vfh),
-    "fuzzy-plus": lambda goal, o: _fuzzy_plus().FuzzyPlusController(goal, o.fuzzy_plus),
+    "fuzzy-plus": lambda goal, o: FuzzyPlusController(goal, o.fuzzy_plus),
 }
 
 
