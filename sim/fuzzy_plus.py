@@ -21,6 +21,11 @@ each one buys (all off is the paper's controller with its side hysteresis, ``fuz
   (a box whose top is just under the altitude keeps enough points to be seen), and a zone whose
   highest point lies more than ``fly_over_m`` under the altitude is flown over (dropped, and the
   zone recomputed without it).
+
+One more switch, off by default: ``economy`` — Table 2 turns hard (−52° for B 6 m straight
+ahead, whatever the obstacle's width); the command is held to at most ``max_overturn_deg``
+beyond the heading that clears the zone's edge on the chosen side (as ``extent``), which
+shortens the detour round a narrow obstacle.
 """
 
 from __future__ import annotations
@@ -42,7 +47,8 @@ from quadavoid.errors import OptionsError
 from quadavoid.frames import heading_from_yaw, wrap_angle
 from quadavoid.sim.params import SimulationError
 
-SWITCHES = ("feasibility", "extent", "obstacle_hysteresis", "top")
+SWITCHES = ("feasibility", "extent", "obstacle_hysteresis", "top")  # on by default
+OPTIONAL_SWITCHES = ("economy",)  # off by default
 
 
 @dataclass(frozen=True)
@@ -53,6 +59,7 @@ class FuzzyPlusOptions:
     extent: bool = True
     obstacle_hysteresis: bool = True
     top: bool = True
+    economy: bool = False
     # The paper controller's side hysteresis and corridor (sim.controllers.FuzzyOptions).
     commit_release_s: float = 1.0
     switch_margin_deg: float = 10.0
@@ -70,9 +77,10 @@ class FuzzyPlusOptions:
     slab_below_m: float = 2.0  # top: points kept down to this under the altitude
     slab_above_m: float = 1.0  # top: and up to this above it
     fly_over_m: float = 0.8  # top: a zone whose top is this far under the altitude is flown over
+    max_overturn_deg: float = 15.0  # economy: the most the command turns past the clearing heading
 
     def __post_init__(self) -> None:
-        for name in SWITCHES:
+        for name in SWITCHES + OPTIONAL_SWITCHES:
             if not isinstance(getattr(self, name), bool):
                 raise OptionsError(f"fuzzy_plus.{name}", "must be true or false")
         for name in ("corridor_half_width_m", "turn_radius_m", "slab_below_m", "slab_above_m"):
@@ -81,7 +89,7 @@ class FuzzyPlusOptions:
                 raise OptionsError(f"fuzzy_plus.{name}", f"must be finite and > 0, got {v}")
         for name in (
             "commit_release_s", "switch_margin_deg", "min_gap_m", "clearance_m",
-            "min_side_gap_m", "gap_lookahead_m", "fly_over_m",
+            "min_side_gap_m", "gap_lookahead_m", "fly_over_m", "max_overturn_deg",
         ):  # fmt: skip
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
@@ -89,10 +97,11 @@ class FuzzyPlusOptions:
 
     def only(self, *switches: str) -> FuzzyPlusOptions:
         """These options with exactly ``switches`` on (the ablation's rows)."""
+        known = SWITCHES + OPTIONAL_SWITCHES
         for s in switches:
-            if s not in SWITCHES:
-                raise OptionsError("fuzzy_plus", f"unknown switch {s!r}; known: {SWITCHES}")
-        return replace(self, **{s: s in switches for s in SWITCHES})
+            if s not in known:
+                raise OptionsError("fuzzy_plus", f"unknown switch {s!r}; known: {known}")
+        return replace(self, **{s: s in switches for s in known})
 
 
 def _clearing_heading(p: np.ndarray, position: np.ndarray, clearance: float, side: str) -> float:
@@ -229,15 +238,19 @@ class FuzzyPlusController:
         except AvoidanceError as exc:
             raise SimulationError(f"avoidance failed at t={t:.2f} s: {exc}") from exc
         cmd = command.heading_cmd
-        if o.extent:
+        if o.extent or o.economy:
             bearing = math.atan2(self.goal[1] - position[1], self.goal[0] - position[0])
             edge = g.A if side == "left" else g.C
             clear = _clearing_heading(edge, position, o.clearance_m, side)
-            # Compare as turns from R→T: left positive; keep whichever turns further.
-            if side == "left" and wrap_angle(clear - bearing) > wrap_angle(cmd - bearing):
-                cmd = clear
-            if side == "right" and wrap_angle(clear - bearing) < wrap_angle(cmd - bearing):
-                cmd = clear
+            # As turns from R→T, positive towards the chosen side.
+            sign = 1.0 if side == "left" else -1.0
+            turn_cmd = sign * wrap_angle(cmd - bearing)
+            turn_clear = sign * wrap_angle(clear - bearing)
+            if o.extent and turn_clear > turn_cmd:
+                cmd = clear  # Table 2's turn would not clear the edge
+            over = math.radians(o.max_overturn_deg)
+            if o.economy and turn_cmd > turn_clear + over:
+                cmd = wrap_angle(clear + sign * over)
         self.side = side
         self.clear_since = t
         name = Manoeuvre.TURN_LEFT.value if side == "left" else Manoeuvre.TURN_RIGHT.value
