@@ -106,3 +106,14 @@ def test_options():
         FULL.only("magic")
     with pytest.raises(OptionsError, match=r"fuzzy_plus\.turn_radius_m"):
         FuzzyPlusOptions(turn_radius_m=0.0)
+
+
+def test_economy_holds_the_turn_to_the_clearing_heading_plus_margin():
+    # A box at 6 m, y −1…1.5: α1 = 14.0° > α2 = 9.5° → right; Table 2 (d = 6, θ = 0) −51.82°.
+    # C = (6, −1) is cleared at atan2(−1, 6) − asin(0.8/√37) = −17.02°; economy allows 15° more.
+    pts = box(6.0, 7.0, -1.0, 1.5)
+    clear = math.degrees(math.atan2(-1, 6) - math.asin(0.8 / math.sqrt(37)))
+    d = FuzzyPlusController(GOAL, FULL.only("economy")).decide(0.0, state(), pts)
+    assert d.name == "turn_right"
+    assert math.degrees(d.heading) == pytest.approx(clear - 15.0, abs=1e-6)
+    assert FuzzyPlusOptions().economy is False  # not part of the default controller
