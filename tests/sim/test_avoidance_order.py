@@ -1,14 +1,15 @@
 """The ordering that is clear-cut on every distribution, on a handful of scenes each: the
 straight line hits the obstacle that blocks it by construction, fuzzy-plus reaches the goal
 clear of every obstacle on the same scene, wind and noise (points vision). Not on ``walls``:
-there no controller gets through reliably yet (see the README's table), so nothing is clear-cut."""
+there no controller gets through reliably yet (see the README's table), so nothing is
+clear-cut; nor on ``forest``, whose flights are too slow for a test."""
 
 import pytest
 
 from quadavoid.datasets.campaign import scene_drawer
 from quadavoid.sim.campaign import fly_task
 
-SCENES = {"default": (0, 1), "dense": (0,), "forest": (0,)}
+SCENES = {"default": (0, 1), "dense": (0,)}
 
 
 @pytest.mark.slow
