@@ -84,13 +84,11 @@ def _ablation_task(job: tuple[str, int, str, dict[str, bool]]) -> dict[str, Any]
 
 
 def ablation(distribution: str, scenes: int, workers: int) -> dict[str, Any]:
-    """fuzzy-plus with all switches, each one off, all off, and all with the optional
-    ``economy`` switch, on the same scenes."""
+    """fuzzy-plus with all switches, each one off, and all off, on the same scenes."""
     variants = {"all": dict.fromkeys(SWITCHES, True)}
     for s in SWITCHES:
         variants[f"without {s}"] = {k: k != s for k in SWITCHES}
     variants["none (paper + side hysteresis)"] = dict.fromkeys(SWITCHES, False)
-    variants["all + economy"] = dict(variants["all"], economy=True)
     jobs = [(distribution, i, v, sw) for v, sw in variants.items() for i in range(scenes)]
     with open_executor(ExecutorOptions(workers=workers)) as ex:
         rows = [r for _i, r in ex.imap_unordered(_ablation_task, iter(jobs))]

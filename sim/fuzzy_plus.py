@@ -1,7 +1,7 @@
 """``fuzzy-plus``: the paper's controller (zone, Fig. 4, Table 2) with switchable additions.
 
 The paper's fuzzy output depends only on (d, θ) of the nearest point B and the side on α1 > α2.
-Four additions, each a switch of :class:`FuzzyPlusOptions` so that a campaign can measure what
+Five additions, each a switch of :class:`FuzzyPlusOptions` so that a campaign can measure what
 each one buys (all off is the paper's controller with its side hysteresis, ``fuzzy``):
 
 * ``feasibility`` — a side is taken only if it can be flown: no point of the zone lies within
@@ -21,11 +21,10 @@ each one buys (all off is the paper's controller with its side hysteresis, ``fuz
   (a box whose top is just under the altitude keeps enough points to be seen), and a zone whose
   highest point lies more than ``fly_over_m`` under the altitude is flown over (dropped, and the
   zone recomputed without it).
-
-One more switch, off by default: ``economy`` — Table 2 turns hard (−52° for B 6 m straight
-ahead, whatever the obstacle's width); the command is held to at most ``max_overturn_deg``
-beyond the heading that clears the zone's edge on the chosen side (as ``extent``), which
-shortens the detour round a narrow obstacle.
+* ``economy`` — Table 2 turns hard (−52° for B 6 m straight ahead, whatever the obstacle's
+  width); the command is held to at most ``max_overturn_deg`` beyond the heading that clears
+  the zone's edge on the chosen side (as ``extent``), which shortens the detour round a narrow
+  obstacle.
 """
 
 from __future__ import annotations
@@ -47,8 +46,7 @@ from quadavoid.errors import OptionsError
 from quadavoid.frames import heading_from_yaw, wrap_angle
 from quadavoid.sim.params import SimulationError
 
-SWITCHES = ("feasibility", "extent", "obstacle_hysteresis", "top")  # on by default
-OPTIONAL_SWITCHES = ("economy",)  # off by default
+SWITCHES = ("feasibility", "extent", "obstacle_hysteresis", "top", "economy")  # all on by default
 
 
 @dataclass(frozen=True)
@@ -59,7 +57,7 @@ class FuzzyPlusOptions:
     extent: bool = True
     obstacle_hysteresis: bool = True
     top: bool = True
-    economy: bool = False
+    economy: bool = True
     # The paper controller's side hysteresis and corridor (sim.controllers.FuzzyOptions).
     commit_release_s: float = 1.0
     switch_margin_deg: float = 10.0
@@ -80,7 +78,7 @@ class FuzzyPlusOptions:
     max_overturn_deg: float = 15.0  # economy: the most the command turns past the clearing heading
 
     def __post_init__(self) -> None:
-        for name in SWITCHES + OPTIONAL_SWITCHES:
+        for name in SWITCHES:
             if not isinstance(getattr(self, name), bool):
                 raise OptionsError(f"fuzzy_plus.{name}", "must be true or false")
         for name in ("corridor_half_width_m", "turn_radius_m", "slab_below_m", "slab_above_m"):
@@ -97,11 +95,10 @@ class FuzzyPlusOptions:
 
     def only(self, *switches: str) -> FuzzyPlusOptions:
         """These options with exactly ``switches`` on (the ablation's rows)."""
-        known = SWITCHES + OPTIONAL_SWITCHES
         for s in switches:
-            if s not in known:
-                raise OptionsError("fuzzy_plus", f"unknown switch {s!r}; known: {known}")
-        return replace(self, **{s: s in switches for s in known})
+            if s not in SWITCHES:
+                raise OptionsError("fuzzy_plus", f"unknown switch {s!r}; known: {SWITCHES}")
+        return replace(self, **{s: s in switches for s in SWITCHES})
 
 
 def _clearing_heading(p: np.ndarray, position: np.ndarray, clearance: float, side: str) -> float:

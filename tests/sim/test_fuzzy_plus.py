@@ -116,4 +116,4 @@ def test_economy_holds_the_turn_to_the_clearing_heading_plus_margin():
     d = FuzzyPlusController(GOAL, FULL.only("economy")).decide(0.0, state(), pts)
     assert d.name == "turn_right"
     assert math.degrees(d.heading) == pytest.approx(clear - 15.0, abs=1e-6)
-    assert FuzzyPlusOptions().economy is False  # not part of the default controller
+    assert FuzzyPlusOptions().economy is True  # part of the default controller
