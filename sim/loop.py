@@ -181,6 +181,11 @@ class LoopFlight:
                 "obstacles": [o.name for o in self.world.obstacles],
             }
         )
+        # A world that judges against other geometry than the one vision sees (a real
+        # sequence's judge set) says so, with both clearances named.
+        metrics = getattr(self.world, "flight_metrics", None)
+        if metrics is not None:
+            base.update(metrics(self.flight.positions, self.flight.dt))
         return base
 
 

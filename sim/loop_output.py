@@ -106,7 +106,10 @@ def plot_fig10(lf: LoopFlight, path: Path) -> None:
             label="obstacle zone" if k == 0 else None,
         )
     cloud = lf.world.cloud
-    if len(cloud):
+    judge = getattr(lf.world, "judge_points", None)  # a real sequence: vision and judge sets
+    if judge is not None:
+        _draw_real_sets(lf, ax2, ax3)
+    elif len(cloud):
         c = cloud[:: max(1, len(cloud) // 5000)]
         ax3.scatter(c[:, 0], c[:, 1], c[:, 2], s=1, c="0.45", alpha=0.4)
         ax2.scatter(c[:, 0], c[:, 1], s=1, c="0.45", alpha=0.4, label="real cloud")
@@ -153,6 +156,28 @@ def plot_fig10(lf: LoopFlight, path: Path) -> None:
     fig.savefig(path, dpi=110, format="png")
 
 
+def _draw_real_sets(lf: LoopFlight, ax2, ax3) -> None:
+    """A real sequence's two sets in two colours (points within 2 m of flight altitude in the
+    top view), the covered region shaded and the judge voxels at flight altitude outlined."""
+    world = lf.world
+    z = float(world.path.start[2])
+    cov = world.scene.coverage
+    extent = (cov.origin[0], cov.origin[0] + cov.free.shape[1] * cov.cell_m,
+              cov.origin[1], cov.origin[1] + cov.free.shape[0] * cov.cell_m)  # fmt: skip
+    ax2.imshow(cov.covered, origin="lower", extent=extent, cmap="Greens", alpha=0.15,
+               vmin=0, vmax=1.5, interpolation="nearest")  # fmt: skip
+    occ = world.scene.occupancy.centres
+    band = occ[np.abs(occ[:, 2] - z) <= 0.5]
+    ax2.scatter(band[:, 0], band[:, 1], s=4, marker="s", c="tab:orange", alpha=0.35, lw=0,
+                label="judge voxels at flight altitude")  # fmt: skip
+    for pts, colour, label in ((world.cloud, "tab:cyan", "vision set"),
+                               (world.judge_points, "tab:brown", "judge set")):  # fmt: skip
+        c = pts[:: max(1, len(pts) // 5000)]
+        ax3.scatter(c[:, 0], c[:, 1], c[:, 2], s=1, c=colour, alpha=0.3)
+        near = c[np.abs(c[:, 2] - z) <= 2.0]
+        ax2.scatter(near[:, 0], near[:, 1], s=1, c=colour, alpha=0.5, label=label)
+
+
 def _metres(v: float | None) -> str:
     return "n/a (no obstacle)" if v is None else f"{v:.2f} m"
 
@@ -178,7 +203,17 @@ def _rerun(lf: LoopFlight, path: Path, rate_hz: float = 30.0) -> None:
         rr.Points3D([s.start, s.waypoints[0], s.waypoints[-1]], radii=0.1, labels=["O", "A", "D"]),
         static=True,
     )
-    if len(cloud):
+    judge = getattr(lf.world, "judge_points", None)
+    if judge is not None:  # a real sequence: what vision can see, and what judges
+        rec.log("world/vision_set", rr.Points3D(cloud, colors=[[40, 190, 210]], radii=0.03),
+                static=True)  # fmt: skip
+        rec.log("world/judge_set", rr.Points3D(judge, colors=[[150, 90, 40]], radii=0.03),
+                static=True)  # fmt: skip
+        occ = lf.world.scene.occupancy
+        rec.log("world/judge_voxels",
+                rr.Boxes3D(centers=occ.centres, half_sizes=[[occ.voxel_m / 2] * 3],
+                           colors=[[230, 140, 30]]), static=True)  # fmt: skip
+    elif len(cloud):
         rec.log(
             "world/cloud", rr.Points3D(cloud, colors=[[120, 120, 120]], radii=0.02), static=True
         )

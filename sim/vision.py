@@ -213,6 +213,9 @@ class PointsVision:
         self.rng = np.random.default_rng(seed)
         surface = world.surface_points(density, self.rng)  # a real scene: its cloud
         self.points, self.normals = surface.points, surface.normals
+        # Occlusion among the points themselves, for worlds without faces that offer it
+        # (hidden(points, seen, pixels, T_world_from_cam) -> (N,) bool); faces occlude in visible.
+        self.hidden = getattr(world, "hidden", None)
         self.pixel_sigma = pixel_sigma
         self.dropout = dropout
         self.min_points = min_points
@@ -225,6 +228,8 @@ class PointsVision:
         attitude_est, position_est = self.odometry.update(state)
         T_true = world_from_cam(body_pose(state))
         seen, pixels = visible(self.points, self.normals, T_true, self.camera, self.world.obstacles)
+        if self.hidden is not None:  # a world of points hides them behind nearer ones
+            seen &= ~self.hidden(self.points, seen, pixels, T_true)
         seen &= self.rng.random(len(seen)) >= self.dropout
         noisy = pixels + self.rng.normal(0.0, self.pixel_sigma, pixels.shape)
         T_est = world_from_cam(pose_matrix(rotation_from_euler(*attitude_est), position_est))
