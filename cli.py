@@ -268,12 +268,14 @@ def dataset_verify(
     "  quadavoid fly --scene demo --vision points --controller potential --out runs/pf --json\n\n"
     "  quadavoid fly --scene my_world.toml --wind gusts --wind-speed 2 --seed 3 --out runs/w\n\n"
     "  quadavoid fly --scene ../shared/datasets/kitti_odometry_07_frames0000-0059 --frames 30:32"
-    " --out runs/kitti\n\nExit code 0 when the goal was reached without collision, 1 otherwise "
+    " --out runs/kitti\n\n  quadavoid fly --scene rec/ --start-frame 10 --goal frame:40 --plot"
+    " --out runs/real\n\nExit code 0 when the goal was reached without collision, 1 otherwise "
     "(flight.json says why), 2 on bad input.",
 )
 @cli_errors(
     {"camera_rate_hz": "--camera-rate", "timeout_s": "--timeout", "baseline_m": "--baseline",
-     "goal_distance_m": "--goal-distance", "speed_m_s": "--wind-speed", "kind": "--wind"}
+     "goal_distance_m": "--goal-distance", "speed_m_s": "--wind-speed", "kind": "--wind",
+     "start_frame": "--start-frame", "goal_frame": "--goal"}
 )  # fmt: skip
 def fly(
     out: Path = Opt(Path("flight"), "--out", "-o", help="Folder for flight.json and the rest."),
@@ -290,7 +292,8 @@ def fly(
     frames: str = Opt("0:1", help="Real scenes: the pair I:J to reconstruct."),
     baseline: float = Opt(None, help="Real scenes: metres between the pair (default: truth)."),
     goal_distance: float = Opt(20.0, help="Real scenes: goal this far ahead, m."),
-    goal: str = Opt(None, help="Real scenes: goal x,y,z in the base frame."),
+    goal: str = Opt(None, help="Real scenes: goal x,y,z in the base frame, or frame:J."),
+    start_frame: int = Opt(None, help="Real scenes: start at this camera of the sequence model."),
     timeout: float = Opt(90.0, help="Give up after this much simulated time, s."),
     json_out: bool = json_opt(),
     force: bool = force_opt(),
@@ -300,10 +303,12 @@ def fly(
     from quadavoid.sim.actions import fly as action
     from quadavoid.sim.wind import Wind
 
+    goal_frame, goal_xyz = term.parse_goal(goal, "--goal")
     options = FlyOptions(
         scene, out, vision, controller, Wind.from_kind(wind, wind_speed, seed), seed,
         cruise_speed, camera_rate, timeout, term.parse_pair(frames, "--frames"), baseline,
-        goal_distance, term.parse_floats(goal, "--goal"), plot, rerun, force,
+        goal_distance, goal_xyz, plot, rerun, force, start_frame=start_frame,
+        goal_frame=goal_frame,
     )  # fmt: skip
     with progress(json_out) as view:
         report = action(options, view)
@@ -329,7 +334,8 @@ def fly(
 @app.command(
     epilog="Examples:\n\n  quadavoid campaign --scenes 200 --workers 2 --out runs/campaign\n\n"
     "  quadavoid campaign --scenes 5000 --cluster tcp://10.0.0.5:8786 --out runs/big\n\n"
-    "  quadavoid campaign --scenes 5000 --cluster tcp://10.0.0.5:8786 --resume runs/big",
+    "  quadavoid campaign --scenes 5000 --cluster tcp://10.0.0.5:8786 --resume runs/big\n\n"
+    "  quadavoid campaign --real rec/ --flights 30 --out runs/real",
 )
 @cli_errors()
 def campaign(
@@ -342,6 +348,8 @@ def campaign(
     resume: Path = Opt(None, help="Continue this interrupted campaign (same parameters)."),
     distribution: str = Opt("default", help="Scene distribution: 'default' or a .toml file."),
     controllers: str = Opt("fuzzy,none,potential", help="Comma-separated controllers."),
+    real: Path = Opt(None, help="Real campaign in this sequence model (reconstruct output)."),
+    flights: int = Opt(30, help="Real campaign: number of blocked missions."),
     json_out: bool = json_opt(),
     force: bool = force_opt(),
 ) -> None:
@@ -360,7 +368,7 @@ def campaign(
     folder = out or resume
     options = CampaignOptions(
         folder, scenes, seed, vision, workers, cluster, distribution, term.parse_names(controllers),
-        resume is not None, force,
+        resume is not None, force, real=real, flights=flights,
     )  # fmt: skip
     try:
         with progress(json_out) as view:
@@ -384,7 +392,10 @@ def campaign(
         for n, s in doc["controllers"].items()
     ]  # fmt: skip
     columns = ["controller", "success [95 %]", "collision [95 %]", "clear p5/p50 m", "path"]
-    term.show_table(console, f"{scenes} scenes, {vision} vision", columns, rows)
+    title = f"{doc['scenes']} scenes, {vision} vision"
+    if real is not None:
+        title = f"{doc['scenes']} blocked missions in {real.name} (judge set), {vision} vision"
+    term.show_table(console, title, columns, rows)
     for pair, tests in doc.get("paired", {}).items():
         console.print(
             f"{pair}: success p = {tests['success']['p_value']:.3g}, collision p = "

@@ -225,6 +225,19 @@ def parse_floats(text: str | None, flag: str, n: int = 3) -> tuple[float, ...] |
     return values
 
 
+def parse_goal(text: str | None, flag: str) -> tuple[int | None, tuple[float, ...] | None]:
+    """``"frame:J"`` → (J, None); ``"x,y,z"`` → (None, (x, y, z)); None → (None, None)."""
+    if text is None or not text.startswith("frame:"):
+        return None, parse_floats(text, flag)
+    try:
+        j = int(text[len("frame:") :])
+    except ValueError:
+        j = -1
+    if j < 0:
+        raise InputError(f"{flag} expects frame:J (a frame index) or x,y,z, got {text!r}")
+    return j, None
+
+
 def parse_assignments(
     text: str, flag: str, keys: tuple[str, ...], form: str | None = None
 ) -> dict[str, float]:

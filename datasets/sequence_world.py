@@ -26,6 +26,7 @@ as free space.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 import os
@@ -42,7 +43,7 @@ from quadavoid.errors import OptionsError
 from quadavoid.frames import invert_pose, yaw_from_heading
 from quadavoid.recon.multiview import max_triangulation_angle, triangulate_multiview
 
-FALLBACK_HEIGHT_M = 3.0  # start camera's height when no ground is found (the paper's A)
+FALLBACK_HEIGHT_M = 3.0  # without a ground, the first camera is at least this high (the paper's A)
 _COLMAP_SHIFT = 0.5  # COLMAP's pixel centre of the top-left pixel minus OpenCV's
 
 
@@ -214,7 +215,9 @@ def triangulate_set(
     T_cam_from_model = invert_pose(obs.T_model_from_cam)  # (F, 4, 4)
     M_all = obs.camera.K @ T_cam_from_model[:, :3, :]  # (F, 3, 4)
     M = M_all[rows_pv]  # (P, V, 3, 4)
-    for _ in range(2):
+    # An outlier drags the linear solution off every view: drop each point's worst view while
+    # it is over the threshold, solving again each time (at most three views dropped).
+    for k in range(4):
         X = triangulate_multiview(M, px_pv, mask)
         Xh = np.concatenate([np.nan_to_num(X), np.ones((len(X), 1))], axis=1)
         proj = np.einsum("pvij,pj->pvi", M, Xh)  # (P, V, 3)
@@ -222,9 +225,13 @@ def triangulate_set(
             uv = proj[..., :2] / proj[..., 2:3]
             err = np.linalg.norm(uv - px_pv, axis=-1)
         err = np.where((proj[..., 2] > 0) & np.isfinite(err), err, np.inf)
-        bad = mask & ~(err <= options.max_reproj_error_px)
-        mask = mask & ~bad
-    ok = (mask.sum(1) >= options.min_views) & np.all(np.isfinite(X), axis=1) & ~bad.any(1)
+        err = np.where(mask, err, -1.0)
+        worst = err.argmax(axis=1)
+        over = err[np.arange(len(err)), worst] > options.max_reproj_error_px
+        if k == 3 or not over.any():
+            break
+        mask[np.flatnonzero(over), worst[over]] = False
+    ok = (mask.sum(1) >= options.min_views) & np.all(np.isfinite(X), axis=1) & ~over
     centres = obs.centres[rows_pv]  # (P, V, 3)
     angle = np.degrees(max_triangulation_angle(centres, np.nan_to_num(X), mask))
     ok &= angle >= options.min_tri_angle_deg
@@ -393,7 +400,10 @@ def base_from_model(
         if up @ up_guess < 0:
             up = -up
         up = up / np.linalg.norm(up)
-        c = float(obs.centres[0] @ up) - FALLBACK_HEIGHT_M
+        # No ground: z = 0 under the lowest points (1st percentile), so that nothing is
+        # taken for ground, but never less than FALLBACK_HEIGHT_M below the first camera.
+        low = float(np.percentile(points @ up, 1)) if len(points) else float(obs.centres[0] @ up)
+        c = min(low, float(obs.centres[0] @ up) - FALLBACK_HEIGHT_M)
         source = "plane of the camera centres (no ground found)"
     axis = T[0, :3, 2] - (T[0, :3, 2] @ up) * up
     if np.linalg.norm(axis) < 1e-6:
@@ -593,10 +603,19 @@ def real_scene_from_model(
     name: str = "real",
     source: str = "",
     seed: int = 0,
+    scale: float = 1.0,
 ) -> RealScene:
-    """Split, triangulate, level and judge a sequence model (a pycolmap reconstruction)."""
+    """Split, triangulate, level and judge a sequence model (a pycolmap reconstruction).
+
+    ``scale`` multiplies the model's lengths first (a tabletop scene made room-sized)."""
     opt = options or JudgeOptions()
+    if not (math.isfinite(scale) and scale > 0):
+        raise OptionsError("scale", f"must be finite and > 0, got {scale!r}")
     obs = model_observations(reconstruction, camera)
+    if scale != 1.0:
+        T = obs.T_model_from_cam.copy()
+        T[:, :3, 3] *= scale
+        obs = dataclasses.replace(obs, T_model_from_cam=T)
     parity = obs.frames % 2
     vis_rows = np.flatnonzero(parity == opt.vision_parity)
     jud_rows = np.flatnonzero(parity != opt.vision_parity)
@@ -661,6 +680,7 @@ def load_real_scene(
     *,
     options: JudgeOptions | None = None,
     baseline_m: float | None = None,
+    scale: float = 1.0,
     progress: Any = None,
 ) -> RealScene:
     """A :class:`RealScene` from the output folder of ``reconstruct --mode sequence`` (its
@@ -685,18 +705,9 @@ def load_real_scene(
         if report.main is None:
             raise DatasetError(f"{root}: the sequence does not reconstruct")
         rec, camera = report.main.reconstruction, scene.camera
-    return real_scene_from_model(rec, camera=camera, options=options, name=root.name,
-                                 source=str(root))  # fmt: skip
-
-
-def parse_goal_frame(goal: str) -> int | None:
-    """``frame:J`` → J, else None (the one place the form is read)."""
-    if isinstance(goal, str) and goal.startswith("frame:"):
-        try:
-            return int(goal[6:])
-        except ValueError:
-            raise OptionsError("goal", f"frame:J needs an integer J, got {goal!r}") from None
-    return None
+    return real_scene_from_model(
+        rec, camera=camera, options=options, name=root.name, source=str(root), scale=scale
+    )
 
 
 def mission_world(
@@ -706,12 +717,18 @@ def mission_world(
     goal_frame: int | None = None,
     goal_distance_m: float = 20.0,
     goal: tuple[float, float, float] | None = None,
+    start_height_m: float | None = None,
 ) -> SequenceWorld:
     """The mission of ``fly`` on a real scene: start at a registered camera's pose (level, the
-    optical axis along the camera's, at its height), toward camera ``goal_frame``'s position,
-    ``goal`` (x, y, z in the base frame), or ``goal_distance_m`` ahead."""
+    optical axis along the camera's, at its height or at ``start_height_m``), toward camera
+    ``goal_frame``'s position, ``goal`` (x, y, z in the base frame), or ``goal_distance_m``
+    ahead (at the start's height)."""
     frame = int(scene.frames[0]) if start_frame is None else int(start_frame)
     start, heading = scene.camera_pose(frame)
+    if start_height_m is not None:
+        if not (math.isfinite(start_height_m) and start_height_m > 0):
+            raise OptionsError("start_height_m", f"must be finite and > 0, got {start_height_m}")
+        start[2] = start_height_m
     if goal_frame is not None:
         end, _ = scene.camera_pose(goal_frame)
         label = f"frame:{goal_frame}"

@@ -21,10 +21,11 @@ from pathlib import Path
 from typing import Any
 
 from quadavoid.datasets.real_world import check_real_inputs, real_world
+from quadavoid.datasets.sequence_world import MissionOptions
 from quadavoid.datasets.world import World, load_world
 from quadavoid.errors import OptionsError
 from quadavoid.fileio import atomic_path, staged_dir
-from quadavoid.sim.campaign import CampaignResult, run_campaign, run_campaign_folder
+from quadavoid.sim.campaign import run_campaign, run_campaign_folder
 from quadavoid.sim.controllers import CONTROLLERS, check_controller_name
 from quadavoid.sim.executors import ExecutorOptions
 from quadavoid.sim.loop import LoopFlight, LoopOptions, fly_world
@@ -69,8 +70,20 @@ class FlyOptions:
     plot: bool = False  # also trajectory.png, our Fig. 10 (needs out)
     rerun: Path | None = None  # also a rerun recording (.rrd) here (needs out)
     force: bool = False  # replace existing outputs
+    # Real scenes flown through the sequence model (datasets.sequence_world) instead of one
+    # pair: the start camera (a registered frame), and the goal as camera J's position (else
+    # goal, else goal_distance_m ahead). A reconstruct output folder (with sparse/) is always
+    # flown this way.
+    start_frame: int | None = None
+    goal_frame: int | None = None
 
     def __post_init__(self) -> None:
+        for name in ("start_frame", "goal_frame"):
+            v = getattr(self, name)
+            if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < 0):
+                raise OptionsError(name, f"must be a frame index ≥ 0, got {v!r}")
+        if self.goal_frame is not None and self.goal is not None:
+            raise OptionsError("goal_frame", "and goal name two goals: give one")
         if not str(self.scene):
             raise OptionsError("scene", "must name a scene, got an empty string")
         if self.vision is not None:
@@ -92,6 +105,14 @@ class FlyOptions:
     def real_scene(self) -> bool:
         """Whether ``scene`` is a folder of real frames (else a synthetic scene)."""
         return Path(self.scene).is_dir()
+
+    @property
+    def sequence_model(self) -> bool:
+        """Whether the real scene is flown through its sequence model (else one pair)."""
+        if not self.real_scene:
+            return False
+        has_model = (Path(self.scene) / "sparse").is_dir()
+        return has_model or self.start_frame is not None or self.goal_frame is not None
 
     @property
     def vision_mode(self) -> str:
@@ -135,6 +156,20 @@ def fly_world_of(options: FlyOptions, progress: Progress | None = None) -> World
             raise OptionsError(
                 "vision", "render needs a synthetic scene (a real scene has only its cloud)"
             )
+        if options.sequence_model:
+            from quadavoid.datasets.sequence_world import load_real_scene, mission_world
+
+            scene = load_real_scene(options.scene, baseline_m=options.baseline_m, progress=progress)
+            return mission_world(
+                scene,
+                options.start_frame,
+                goal_frame=options.goal_frame,
+                goal_distance_m=options.goal_distance_m,
+                goal=options.goal,
+            )
+        for name in ("start_frame", "goal_frame"):
+            if getattr(options, name) is not None:
+                raise OptionsError(name, "applies to a real scene folder only")
         if progress is not None:
             progress("reconstructing", 0, 1)
         world = real_world(
@@ -240,8 +275,19 @@ class CampaignOptions:
     controllers: tuple[str, ...] = tuple(CONTROLLERS)  # flown on every scene, in this order
     resume: bool = False  # continue the interrupted campaign of ``out`` (same parameters)
     force: bool = False  # replace existing outputs
+    # A real campaign instead: blocked missions inside this sequence model (a reconstruct
+    # output folder or a dataset folder, datasets.sequence_world), ``flights`` of them.
+    real: Path | None = None
+    flights: int = 30
+    mission: MissionOptions = field(default_factory=MissionOptions)  # how missions are drawn
 
     def __post_init__(self) -> None:
+        if isinstance(self.flights, bool) or not isinstance(self.flights, int) or self.flights < 1:
+            raise OptionsError("flights", f"must be an integer ≥ 1, got {self.flights!r}")
+        if self.real is not None and self.resume:
+            raise OptionsError("resume", "applies to synthetic campaigns only (not real)")
+        if self.real is not None and self.vision == "render":
+            raise OptionsError("vision", "render needs a synthetic scene (a real one has points)")
         for name in ("scenes", "workers"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
@@ -270,7 +316,7 @@ class CampaignOptions:
 class CampaignReport:
     """What ``campaign`` did: every flight's row, the summary, the files written."""
 
-    result: CampaignResult
+    result: Any  # CampaignResult, or RealCampaignResult for a real campaign
     outputs: dict[str, str]  # kind (flights, params, plot, summary) → path
 
     def to_dict(self) -> dict[str, Any]:
@@ -286,6 +332,24 @@ def campaign(options: CampaignOptions, progress: Progress | None = None) -> Camp
     interrupted campaign keeps its staging folder, which ``resume`` continues. Without ``out``
     nothing is written. ``progress(text, done, total)`` after each flight.
     """
+    if options.real is not None:
+        from quadavoid.datasets.sequence_world import load_real_scene
+        from quadavoid.sim.real_campaign import run_real_campaign
+
+        scene = load_real_scene(options.real, progress=progress)
+        result = run_real_campaign(
+            scene,
+            options.flights,
+            seed=options.seed,
+            vision=options.vision,
+            controllers=options.controllers,
+            mission_options=options.mission,
+            executor=options.executor(),
+            out=options.out,
+            force=options.force,
+            progress=progress,
+        )
+        return CampaignReport(result, dict(result.outputs))
     common = dict(
         seed=options.seed,
         vision=options.vision,

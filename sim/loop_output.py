@@ -143,7 +143,14 @@ def plot_fig10(lf: LoopFlight, path: Path) -> None:
     ax3.set_title("3-D view")
     ax2.set_xlabel("x [m]")
     ax2.set_ylabel("y [m]")
-    ax2.set_aspect("equal", adjustable="datalim")
+    if judge is not None:  # a whole street is drawn: show the flight's surroundings
+        fin = p[np.all(np.isfinite(p), axis=1)]
+        lo, hi = fin[:, :2].min(0) - 6.0, fin[:, :2].max(0) + 6.0
+        ax2.set_xlim(lo[0], hi[0])
+        ax2.set_ylim(lo[1], hi[1])
+        ax2.set_aspect("equal", adjustable="box")
+    else:
+        ax2.set_aspect("equal", adjustable="datalim")
     ax2.grid(True, alpha=0.3)
     ax2.set_title("top view")
     ax2.legend(loc="lower right", markerscale=6)

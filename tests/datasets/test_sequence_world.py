@@ -1,0 +1,108 @@
+"""Real worlds from a sequence model: the two sets' triangulation and the judge's geometry,
+checked against exact synthetic answers (no dataset needed)."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+
+from quadavoid.calib import Camera
+from quadavoid.datasets.sequence_world import (
+    JudgeOptions,
+    ModelObservations,
+    VoxelOccupancy,
+    carve_coverage,
+    triangulate_set,
+)
+from quadavoid.errors import OptionsError
+from quadavoid.frames import pose_matrix
+
+
+def _model(num_frames=8, num_points=60, seed=0):
+    """Cameras 1 m apart along x looking along +z (OpenCV), points 5–15 m ahead, exact pixels;
+    track k is seen by every frame except where the mask below leaves it out."""
+    rng = np.random.default_rng(seed)
+    K = np.array([[500.0, 0, 320], [0, 500.0, 240], [0, 0, 1]])
+    cam = Camera(K, np.zeros(0), 640, 480)
+    T = np.stack(
+        [pose_matrix(np.eye(3), np.array([float(f), 0.0, 0.0])) for f in range(num_frames)]
+    )
+    X = np.column_stack(
+        [rng.uniform(0, num_frames - 1, num_points), rng.uniform(-2, 2, num_points),
+         rng.uniform(5, 15, num_points)]
+    )  # fmt: skip
+    track, row, px = [], [], []
+    for k, f in itertools.product(range(num_points), range(num_frames)):
+        if k == 0 and f % 2 == 1:
+            continue  # track 0: even frames only, so the odd set cannot triangulate it
+        pc = X[k] - T[f, :3, 3]
+        track.append(k)
+        row.append(f)
+        px.append(K[:2, :2] @ (pc[:2] / pc[2]) + K[:2, 2])
+    obs = ModelObservations(cam, np.arange(num_frames), tuple(map(str, range(num_frames))), T,
+                            np.array(track), np.array(row), np.array(px), num_points)  # fmt: skip
+    return obs, X
+
+
+def test_each_set_triangulates_exactly_from_its_own_frames():
+    obs, X = _model()
+    opt = JudgeOptions(min_tri_angle_deg=0.5)
+    even, tids_even = triangulate_set(obs, np.array([0, 2, 4, 6]), opt)
+    odd, tids_odd = triangulate_set(obs, np.array([1, 3, 5, 7]), opt)
+    assert 0 in tids_even and 0 not in tids_odd  # track 0 has no odd views
+    np.testing.assert_allclose(even, X[tids_even], atol=1e-9)
+    np.testing.assert_allclose(odd, X[tids_odd], atol=1e-9)
+
+
+def test_a_bad_view_is_dropped_and_the_point_solved_again():
+    obs, X = _model()
+    px = obs.obs_px.copy()
+    first = np.flatnonzero((obs.obs_track == 5) & (obs.obs_row == 2))[0]
+    px[first] += 40.0  # an outlier 40 px off in frame 2
+    import dataclasses
+
+    bad = dataclasses.replace(obs, obs_px=px)
+    pts, tids = triangulate_set(bad, np.array([0, 2, 4, 6]), JudgeOptions(min_tri_angle_deg=0.5))
+    k = np.flatnonzero(tids == 5)[0]
+    np.testing.assert_allclose(pts[k], X[5], atol=1e-9)  # from the three good views
+
+
+def test_voxel_distance_is_the_distance_to_the_nearest_box():
+    rng = np.random.default_rng(1)
+    pts = rng.uniform(-2, 2, (300, 3))
+    occ = VoxelOccupancy(pts, 0.25)
+    queries = rng.uniform(-3, 3, (200, 3))
+    # Brute force over every occupied box: |max(|q − c| − h, 0)|.
+    gap = np.maximum(np.abs(queries[:, None] - occ.centres[None]) - 0.125, 0.0)
+    truth = np.linalg.norm(gap, axis=-1).min(1)
+    np.testing.assert_allclose(occ.distance(queries), truth, atol=1e-12)
+    assert np.all(occ.distance(pts) == 0.0)  # a point lies in its own voxel
+
+
+def test_a_lone_point_makes_no_obstacle():
+    cluster = np.random.default_rng(2).normal(0, 0.05, (20, 3))
+    lone = np.array([[5.0, 5.0, 5.0]])
+    occ = VoxelOccupancy(np.vstack([cluster, lone]), 0.2, min_points=2)
+    assert occ.distance(lone)[0] > 6.0 and occ.distance(np.zeros((1, 3)))[0] == 0.0
+
+
+def test_coverage_is_carved_along_the_rays():
+    cam = np.zeros((1, 3))
+    point = np.array([[10.0, 0.0, 1.0]])
+    cov = carve_coverage(cam, point, 0.5)
+    assert cov.contains(np.array([[1.0, 0.1], [5.0, 0.1], [10.0, 0.1]])).all()
+    assert not cov.contains(np.array([[5.0, 3.0], [-3.0, 0.0], [12.0, 0.0]])).any()
+    assert cov.occupied[cov.index(point)[:2]].all() and not cov.free[cov.index(point)[:2]].any()
+
+
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [({"vision_parity": 2}, "vision_parity"), ({"voxel_m": 0.0}, "voxel_m"),
+     ({"min_views": 1}, "min_views"), ({"ground_margin_m": -1.0}, "ground_margin_m")],
+)  # fmt: skip
+def test_judge_options_name_the_field(kwargs, field):
+    with pytest.raises(OptionsError) as info:
+        JudgeOptions(**kwargs)
+    assert info.value.field == field
