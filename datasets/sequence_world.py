@@ -753,14 +753,17 @@ class MissionOptions:
     radius_m: float = 0.3  # the vehicle's radius: the straight line is blocked closer than this
     min_length_m: float = 8.0  # start–goal distance range
     max_length_m: float = 25.0
-    end_clearance_m: float = 1.5  # start and goal at least this far from the judge occupancy
+    # Start and goal at least this far from the judge occupancy: room to turn round (the
+    # vehicle turns with a ~3 m radius at cruise speed) and no goal hugging a wall.
+    end_clearance_m: float = 2.5
     # The obstacle is one the vehicle can go round: the straight line runs inside the judge
     # geometry for at most this long ...
     max_blocked_m: float = 6.0
     # ... and a way round exists through covered cells at least radius + margin from the judge
-    # occupancy, no longer than this many times the straight line (8-connected grid, Dijkstra).
-    max_detour: float = 1.8
-    plan_margin_m: float = 0.3
+    # occupancy (a 2.6 m wide passage), no longer than this many times the straight line
+    # (8-connected grid, Dijkstra): one obstacle to go round, not a maze.
+    max_detour: float = 1.3
+    plan_margin_m: float = 1.0
     max_attempts: int = 20000  # random (start, goal) draws before giving up
 
     def __post_init__(self) -> None:

@@ -26,7 +26,7 @@ import numpy as np
 from quadavoid.datasets.sequence_world import Mission, MissionOptions, RealScene, draw_missions
 from quadavoid.fileio import staged_dir, write_text_atomic, write_with_atomic
 from quadavoid.sim.campaign import paired_summary, summarize
-from quadavoid.sim.controllers import CONTROLLERS
+from quadavoid.sim.controllers import CONTROLLERS, ControllerOptions
 from quadavoid.sim.executors import ExecutorOptions, open_executor
 from quadavoid.sim.loop import LoopOptions, fly_world
 
@@ -47,6 +47,7 @@ class RealTask:
     controllers: tuple[str, ...]
     vision: str
     seed: int
+    controller_options: ControllerOptions = field(default_factory=ControllerOptions)
 
 
 def fly_mission(task: RealTask) -> tuple[list[dict[str, Any]], dict[str, np.ndarray]]:
@@ -57,7 +58,13 @@ def fly_mission(task: RealTask) -> tuple[list[dict[str, Any]], dict[str, np.ndar
     for c in task.controllers:
         tic = time.perf_counter()
         lf = fly_world(
-            world, LoopOptions(vision=task.vision, controller=c, seed=task.seed + m.index)
+            world,
+            LoopOptions(
+                vision=task.vision,
+                controller=c,
+                seed=task.seed + m.index,
+                controller_options=task.controller_options,
+            ),
         )
         s = lf.summary()
         row = {k: s.get(k) for k in REAL_ROW_FIELDS}
@@ -94,6 +101,7 @@ def run_real_campaign(
     vision: str = "points",
     controllers: tuple[str, ...] = tuple(CONTROLLERS),
     mission_options: MissionOptions | None = None,
+    controller_options: ControllerOptions | None = None,
     executor: ExecutorOptions | None = None,
     out: Path | None = None,
     force: bool = False,
@@ -106,7 +114,8 @@ def run_real_campaign(
     mopt = mission_options or MissionOptions()
     missions, draw_stats = draw_missions(scene, flights, seed, mopt)
     controllers = tuple(controllers)
-    tasks = [RealTask(scene, m, controllers, vision, seed) for m in missions]
+    copt = controller_options or ControllerOptions()
+    tasks = [RealTask(scene, m, controllers, vision, seed, copt) for m in missions]
     rows: list[dict[str, Any]] = []
     paths: dict[tuple[int, str], np.ndarray] = {}
     total = len(tasks) * len(controllers)

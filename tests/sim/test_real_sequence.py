@@ -1,0 +1,97 @@
+"""Flights through real sequence models, judged against the judge set the vehicle never saw.
+
+The models are reconstructed once and kept in pytest's cache (``.pytest_cache``): the first
+run takes minutes (KITTI's 60 frames), later runs read the COLMAP model back.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from quadavoid.datasets.sequence_world import load_real_scene, mission_world
+from quadavoid.sim.loop import LoopOptions, fly_world
+
+pytestmark = [pytest.mark.data, pytest.mark.slow]
+
+KITTI = "kitti_odometry_07_frames0000-0059"
+TEMPLE = "middlebury_templeRing"
+TEMPLE_FRAMES = 16  # the first 16 views of the ring (115° of it)
+TEMPLE_SCALE = 40.0  # the 0.16 m temple becomes 6.4 m tall, the ring 22 m in radius
+
+
+def _cached_model(request, name: str, dataset_dir: Path, frames: int | None = None) -> Path:
+    from quadavoid.datasets.readers import load_scene
+    from quadavoid.recon.sfm import SequenceOptions, reconstruct_sequence_model
+
+    folder = Path(request.config.cache.mkdir(f"real_model_{name}"))
+    if not (folder / "sparse" / "cameras.bin").is_file():
+        scene = load_scene(dataset_dir)
+        if frames is not None:
+            scene = dataclasses.replace(scene, frames=scene.frames[:frames])
+        reconstruct_sequence_model(scene, options=SequenceOptions(out_dir=folder, force=True))
+    return folder
+
+
+def _dataset(name: str) -> Path:
+    from tests.conftest import data_root
+
+    root = data_root()
+    if root is None or not (root / name).is_dir():
+        pytest.skip(f"dataset {name!r} not found (set QUADAVOID_DATA)")
+    return root / name
+
+
+@pytest.fixture(scope="session")
+def kitti_scene(request):
+    return load_real_scene(_cached_model(request, KITTI, _dataset(KITTI)))
+
+
+@pytest.fixture(scope="session")
+def temple_scene(request):
+    folder = _cached_model(request, TEMPLE, _dataset(TEMPLE), TEMPLE_FRAMES)
+    return load_real_scene(folder, scale=TEMPLE_SCALE)
+
+
+def test_the_judge_never_shares_a_frame_with_vision(kitti_scene):
+    s = kitti_scene
+    assert set(s.vision_frames.tolist()).isdisjoint(s.judge_frames.tolist())
+    assert set(s.vision_frames.tolist()) | set(s.judge_frames.tolist()) == set(s.frames.tolist())
+    # KITTI's camera is 1.65 m above the road (its setup sheet); the fitted ground puts it there.
+    assert s.info["up_from"] == "ground plane"
+    assert 1.45 < s.info["camera_height_m_median"] < 1.95
+
+
+# Start cameras before, in and after the left turn at the crossing; the goal is a later
+# camera's position (where the car itself drove: free at camera height).
+@pytest.mark.parametrize("start_frame, goal_frame", [(0, 20), (30, 45), (45, 59)])
+def test_kitti_start_frames_fly_without_judge_collision(kitti_scene, start_frame, goal_frame):
+    world = mission_world(kitti_scene, start_frame, goal_frame=goal_frame)
+    s = fly_world(world, LoopOptions(vision="points", timeout_s=40.0)).summary()
+    assert not s["collision"], s
+    assert s["judge_clearance_m"] >= 0.3 and s["vision_clearance_m"] is not None
+    assert s["min_clearance_m"] == s["judge_clearance_m"]
+    assert s["outside_model_s"] >= 0.0
+
+
+def test_scaled_temple_is_avoided_and_judged_by_the_other_views(temple_scene):
+    scene = temple_scene
+    judge = scene.judge_points
+    centre = np.median(judge, axis=0)
+    frame = int(scene.frames[0])
+    start, _ = scene.camera_pose(frame)
+    # Level flight through the temple's middle height, from the first camera straight at it,
+    # to as far beyond it: the straight line runs through the judge's temple.
+    height = float(centre[2])
+    to_centre = centre[:2] - start[:2]
+    goal = (*(start[:2] + 2.0 * to_centre), height)
+    heading = math.atan2(to_centre[1], to_centre[0])
+    world = scene.world(np.array([*start[:2], height]), np.array(goal), heading)
+    straight = fly_world(world, LoopOptions(vision="points", controller="none")).summary()
+    assert straight["collision"]
+    s = fly_world(world, LoopOptions(vision="points")).summary()
+    assert s["status"] == "reached" and not s["collision"], s
