@@ -68,7 +68,7 @@ def test_the_judge_never_shares_a_frame_with_vision(kitti_scene):
 
 # Start cameras before, in and after the left turn at the crossing; the goal is a later
 # camera's position (where the car itself drove: free at camera height).
-@pytest.mark.parametrize("start_frame, goal_frame", [(0, 20), (30, 45), (45, 59)])
+@pytest.mark.parametrize("start_frame, goal_frame", [(0, 20), (30, 45), (50, 59)])
 def test_kitti_start_frames_fly_without_judge_collision(kitti_scene, start_frame, goal_frame):
     world = mission_world(kitti_scene, start_frame, goal_frame=goal_frame)
     s = fly_world(world, LoopOptions(vision="points", timeout_s=40.0)).summary()
