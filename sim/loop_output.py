@@ -175,8 +175,8 @@ def _draw_real_sets(lf: LoopFlight, ax2, ax3) -> None:
                vmin=0, vmax=1.5, interpolation="nearest")  # fmt: skip
     occ = world.scene.occupancy.centres
     band = occ[np.abs(occ[:, 2] - z) <= 0.5]
-    ax2.scatter(band[:, 0], band[:, 1], s=4, marker="s", c="tab:orange", alpha=0.35, lw=0,
-                label="judge voxels at flight altitude")  # fmt: skip
+    ax2.scatter(band[:, 0], band[:, 1], s=4, marker="s", c="tab:orange", alpha=0.7, lw=0,
+                zorder=4, label="judge voxels at flight altitude")  # fmt: skip
     for pts, colour, label in ((world.cloud, "tab:cyan", "vision set"),
                                (world.judge_points, "tab:brown", "judge set")):  # fmt: skip
         c = pts[:: max(1, len(pts) // 5000)]

@@ -243,8 +243,8 @@ def plot_real_campaign(result: RealCampaignResult, path: Path) -> None:
               vmax=1.5, interpolation="nearest")  # fmt: skip
     occ = sc.occupancy.centres
     band = occ[np.abs(occ[:, 2] - z) <= 0.5]
-    ax.scatter(band[:, 0], band[:, 1], s=5, marker="s", c="tab:orange", alpha=0.4, lw=0,
-               label="judge voxels at flight altitude ± 0.5 m")  # fmt: skip
+    ax.scatter(band[:, 0], band[:, 1], s=5, marker="s", c="tab:orange", alpha=0.7, lw=0,
+               zorder=4, label="judge voxels at flight altitude ± 0.5 m")  # fmt: skip
     for pts, colour, label in ((sc.vision_points, "tab:cyan", "vision set"),
                                (sc.judge_points, "tab:brown", "judge set")):  # fmt: skip
         near = pts[np.abs(pts[:, 2] - z) <= 2.0]
