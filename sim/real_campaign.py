@@ -268,10 +268,8 @@ def plot_real_campaign(result: RealCampaignResult, path: Path) -> None:
     ax.set_xlabel("x [m] (base frame)")
     ax.set_ylabel("y [m]")
     ax.legend(loc="best", markerscale=4, fontsize=8)
-    f = s["controllers"].get("fuzzy", {})
-    ax.set_title(
-        f"{Path(s['real']).name}: {s['scenes']} blocked missions at {z:.2f} m; fuzzy success "
-        f"{100 * f.get('success_rate', 0):.0f} %, judge clearance p5 "
-        f"{f.get('clearance_m_p5') or 0:.2f} m"
-    )
+    title = f"{Path(s['real']).name}: {s['scenes']} blocked missions at {z:.2f} m"
+    for name, c in s["controllers"].items():
+        title += f"; {name} success {100 * c['success_rate']:.0f} %"
+    ax.set_title(title)
     fig.savefig(path, dpi=110, format="png")
