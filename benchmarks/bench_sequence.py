@@ -3,8 +3,9 @@
     OPENBLAS_NUM_THREADS=1 python benchmarks/bench_sequence.py [--data DIR] [--out DIR]
 
 Both run on one thread (BLAS, OpenCV and pycolmap), on the same images and the same fixed
-PINHOLE camera; pycolmap's SIFT starts at our first octave and matches sequentially with the
-same overlap. The last line printed is one JSON object: ``ate_rmse_m``, ``pycolmap_ate_rmse_m``,
+PINHOLE camera; pycolmap's SIFT starts at octave 0 (the protocol of the reference measurements;
+``SequenceOptions.pycolmap_first_octave``) and matches sequentially with the same overlap. The
+last line printed is one JSON object: ``ate_rmse_m``, ``pycolmap_ate_rmse_m``,
 ``wall_s``, ``pycolmap_wall_s``, ``ate_ratio`` (ours / pycolmap's), ``speed_ratio`` (our wall
 time / pycolmap's) and the rest of both reports. The machine's load average is recorded: the
 ratios, measured in the same run, are what compare.
@@ -61,6 +62,7 @@ def main() -> None:
         "wall_s": doc["wall_s"],
         "time_s": doc["time_s"],
         "points": doc["points"],
+        "pycolmap_first_octave": pc.get("first_octave"),
         "pycolmap_registered": pc.get("registered"),
         "pycolmap_ate_rmse_m": pc.get("ate_rmse_m"),
         "pycolmap_scale_drift_pct": pc.get("scale_drift_pct"),

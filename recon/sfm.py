@@ -82,6 +82,11 @@ class SequenceOptions:
     attitude_rad: tuple[float, float, float] | None = None
     position_m: tuple[float, float, float] | None = None
     check_pycolmap: bool = False  # also run pycolmap's incremental mapper and score it
+    # pycolmap's SIFT in that check starts at this octave, whatever ours does: 0 is the
+    # protocol of the reference measurements. At -1 its mapper does much worse on KITTI 07's
+    # first 60 frames (ATE 3.17 m, scale drift -79 %, against 0.29 m and +28 % at 0), which
+    # would flatter any comparison.
+    pycolmap_first_octave: int = 0
     rpe_delta_frames: int = 10  # RPE over frame pairs this far apart
     out_dir: Path | None = None  # where to write the outputs (none written when None)
     rerun: bool = False  # also write out_dir/sequence.rrd
@@ -116,6 +121,10 @@ class SequenceOptions:
             raise OptionsError("baseline_m", f"must be > 0, got {self.baseline_m}")
         if self.num_threads < 1:
             raise OptionsError("num_threads", f"must be >= 1, got {self.num_threads}")
+        if self.pycolmap_first_octave not in (-1, 0):
+            raise OptionsError(
+                "pycolmap_first_octave", f"must be -1 or 0, got {self.pycolmap_first_octave}"
+            )
         if self.rpe_delta_frames < 1:
             raise OptionsError("rpe_delta_frames", f"must be >= 1, got {self.rpe_delta_frames}")
         for name in ("attitude_rad", "position_m"):
@@ -980,7 +989,7 @@ def _pycolmap_check(
     run = run_incremental_mapper(
         [f.path for f in scene.frames],
         camera,
-        first_octave=opt.features.first_octave,
+        first_octave=opt.pycolmap_first_octave,
         overlap=opt.overlap,
         num_threads=opt.num_threads,
         seed=opt.seed,
@@ -988,6 +997,7 @@ def _pycolmap_check(
     if progress is not None:
         progress("pycolmap", 1, 1)
     out: dict[str, Any] = {
+        "first_octave": opt.pycolmap_first_octave,
         "registered": len(run.T_world_from_cam),
         "models": run.num_models,
         "points": run.num_points,

@@ -122,6 +122,7 @@ def test_existing_outputs_are_kept_without_force(corridor, tmp_path):
         ({"max_reproj_error_px": 0.0}, "max_reproj_error_px"),
         ({"attitude_rad": (0.0, 0.0, 0.0)}, "attitude_rad"),
         ({"rerun": True}, "rerun"),
+        ({"pycolmap_first_octave": 1}, "pycolmap_first_octave"),
     ],
 )
 def test_options_name_the_field(kw, field):
