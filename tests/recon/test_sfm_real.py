@@ -43,7 +43,11 @@ def test_kitti_chunk_is_one_model_faster_than_pycolmap(kitti_run):
 
 @pytest.mark.xfail(
     strict=True,
-    reason="the scale drifts through the turn of frames 20-45 (pycolmap's mapper drifts alike)",
+    reason=(
+        "the scale drifts by ~28 % through the turn of frames 20-45; the drift is the optimum of"
+        " the global BA (a BA started from the true poses returns to it), and pycolmap's mapper"
+        " drifts alike (+28 %)"
+    ),
 )
 def test_kitti_chunk_accuracy_beats_pycolmap(kitti_run):
     _, rep, _ = kitti_run
