@@ -33,14 +33,19 @@ class Stage:
 
 
 class Laps:
-    """Wall time per named stage: each ``lap("stage")`` adds the time since the previous lap
-    (or since construction) to ``times["stage"]``."""
+    """Time per named stage: each ``lap("stage")`` adds the wall time since the previous lap
+    (or since construction) to ``times["stage"]`` and the process's CPU time (all its threads)
+    to ``cpu["stage"]``. On a shared machine the CPU time is the steadier figure: waiting for a
+    core counts in the wall time only."""
 
     def __init__(self) -> None:
         self.times: dict[str, float] = {}
+        self.cpu: dict[str, float] = {}
         self._tic = time.perf_counter()
+        self._cpu_tic = time.process_time()
 
     def __call__(self, name: str) -> None:
-        now = time.perf_counter()
+        now, cpu = time.perf_counter(), time.process_time()
         self.times[name] = self.times.get(name, 0.0) + now - self._tic
-        self._tic = now
+        self.cpu[name] = self.cpu.get(name, 0.0) + cpu - self._cpu_tic
+        self._tic, self._cpu_tic = now, cpu

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from quadavoid import checks
+from quadavoid.errors import OptionsError
 from quadavoid.progress import Laps
 from quadavoid.recon.epipolar import (
     EightPointEstimator,
@@ -66,6 +67,9 @@ class TwoViewOptions:
     # 0.94 and 0.05°: the pair of tests keeps the former and rejects the latter.
     max_H_inlier_ratio: float = 0.9
     min_rotation_tri_angle_deg: float = 0.1
+    # False skips the pure-rotation test (and its homography RANSAC): for a caller that knows
+    # the cameras are apart, e.g. a vehicle pairing frames its odometry puts ≥ 0.6 m apart.
+    check_rotation: bool = True
     min_front_ratio: float = 0.5  # fewer inliers in front of both cameras: failed, "behind"
     max_reproj_error_px: float = 4.0  # triangulated points reprojecting worse are dropped
     # Points seen under a smaller ray angle are dropped: at 0.25° and 0.5 px noise (f ≈ 700 px)
@@ -73,6 +77,10 @@ class TwoViewOptions:
     min_tri_angle_deg: float = 0.25
     refine_loss: str = "cauchy"  # scipy least_squares loss of the (R, t) refinement
     refine_inlier_multiplier: float = 3.0  # refine on points within this × max_error_px
+    # Refine on at most this many of those points, an evenly spaced subset (0: all). Five
+    # parameters need far fewer than the hundreds of matches a frame gives; the cost of the
+    # numerical Jacobian grows with the points.
+    refine_max_points: int = 0
     seed: int = 0  # RANSAC random seed
 
     def __post_init__(self) -> None:
@@ -98,6 +106,12 @@ class TwoViewOptions:
         checks.integer(self, "min_num_inliers", minimum=8)
         checks.probability(self, "min_front_ratio")
         checks.one_of(self, "refine_loss", REFINE_LOSSES)
+        checks.boolean(self, "check_rotation")
+        checks.integer(self, "refine_max_points", minimum=0)
+        if 0 < self.refine_max_points < 8:
+            raise OptionsError(
+                "refine_max_points", f"must be 0 or ≥ 8, got {self.refine_max_points}"
+            )
         checks.integer(self, "seed", minimum=0)
 
 
@@ -120,6 +134,7 @@ class TwoViewResult:
     h_inlier_ratio: float | None = None
     num_trials: int = 0
     time_s: dict[str, float] = field(default_factory=dict)  # per-stage wall times
+    cpu_s: dict[str, float] = field(default_factory=dict)  # per-stage process CPU times
 
     @property
     def ok(self) -> bool:
@@ -180,7 +195,7 @@ def estimate_two_view(
     times = lap.times
 
     def failed(reason: str, **kw: Any) -> TwoViewResult:
-        return TwoViewResult("failed", reason, n, time_s=times, **kw)
+        return TwoViewResult("failed", reason, n, time_s=times, cpu_s=lap.cpu, **kw)
 
     if n < opt.min_num_matches:
         return failed(f"too few matches: {n} < {opt.min_num_matches}")
@@ -242,10 +257,14 @@ def estimate_two_view(
     # matches than the refit one, which would hide a pure rotation.
     # 300 trials suffice: only an H explaining ≥ 90 % of ≥ 50 % inliers matters, and at that
     # ratio 99.9 % confidence needs ~50 four-point samples (H&Z Eq. 4.18).
-    h_opt = RansacOptions(max_error=opt.max_error_px, confidence=opt.confidence, max_num_trials=300)
-    h_report = ransac(HomographyEstimator(), np.hstack([u1, u2]), h_opt, rng)
-    h_ratio = h_report.support / max(int(np.count_nonzero(inl)), 1)
-    lap("homography")
+    h_ratio = 0.0
+    if opt.check_rotation:
+        h_opt = RansacOptions(
+            max_error=opt.max_error_px, confidence=opt.confidence, max_num_trials=300
+        )
+        h_report = ransac(HomographyEstimator(), np.hstack([u1, u2]), h_opt, rng)
+        h_ratio = h_report.support / max(int(np.count_nonzero(inl)), 1)
+        lap("homography")
 
     choice = pose_from_essential(E, K1, u1[inl], u2[inl])
     R, t = choice.R, choice.t
@@ -256,8 +275,11 @@ def estimate_two_view(
         loose = (
             sampson_error_sq(E, np.hstack([n1, n2])) <= thr_n_sq * opt.refine_inlier_multiplier**2
         )
+        sub = np.flatnonzero(loose)
+        if opt.refine_max_points and len(sub) > opt.refine_max_points:
+            sub = sub[np.linspace(0, len(sub) - 1, opt.refine_max_points).astype(np.int64)]
         R, t, _ = refine_relative_pose(
-            R, t, n1[loose], n2[loose], focal, loss_scale_px=opt.max_error_px, loss=opt.refine_loss
+            R, t, n1[sub], n2[sub], focal, loss_scale_px=opt.max_error_px, loss=opt.refine_loss
         )
         E = essential_from_pose(R, t)
         inl = sampson_error_sq(E, np.hstack([n1, n2])) <= thr_n_sq
@@ -325,6 +347,7 @@ def estimate_two_view(
         point_match_index=idx[keep],
         reproj_rms_px=rms,
         time_s=times,
+        cpu_s=lap.cpu,
         **common,
     )
 

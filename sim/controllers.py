@@ -39,6 +39,7 @@ from quadavoid.avoidance import (
 )
 from quadavoid.errors import OptionsError
 from quadavoid.frames import heading_from_yaw
+from quadavoid.progress import Laps
 from quadavoid.sim.params import SimulationError
 
 FLY_TO_TARGET = Manoeuvre.FLY_TO_TARGET.value
@@ -53,6 +54,8 @@ class Decision:
     d: float = math.nan  # Fig. 4's d [m], NaN without a zone
     theta: float = math.nan  # Fig. 4's θ [rad], NaN without a zone
     zone: Zone | None = None  # the obstacle zone the decision rests on (fuzzy only)
+    time_s: dict[str, float] = field(default_factory=dict)  # wall time per stage, when timed
+    cpu_s: dict[str, float] = field(default_factory=dict)  # process CPU time per stage
 
 
 class Controller(Protocol):
@@ -119,22 +122,27 @@ class FuzzyController:
         if self.side is not None and t - self.clear_since >= self.options.commit_release_s:
             self.side = None  # clear long enough: the next obstacle gets a fresh choice
         position = state[0:3]
+        lap = Laps()
         try:
             zone = obstacle_zone(
                 points, position, heading_from_yaw(state[8]), self.goal, self.zone_options
             )
+            lap("zone")
             command = command_from_zone(
                 zone, position, self.goal, self.engine, self._forced_side(zone.geometry)
             )
         except AvoidanceError as exc:
             raise SimulationError(f"avoidance failed at t={t:.2f} s: {exc}") from exc
+        lap("control")
         g = zone.geometry
         d, theta = (g.d, g.theta) if g is not None else (math.nan, math.nan)
         if command.manoeuvre is Manoeuvre.FLY_TO_TARGET:
-            return Decision(FLY_TO_TARGET, None, d, theta, zone)
+            return Decision(FLY_TO_TARGET, None, d, theta, zone, lap.times, lap.cpu)
         self.side = "right" if command.manoeuvre is Manoeuvre.TURN_RIGHT else "left"
         self.clear_since = t
-        return Decision(command.manoeuvre.value, command.heading_cmd, d, theta, zone)
+        return Decision(
+            command.manoeuvre.value, command.heading_cmd, d, theta, zone, lap.times, lap.cpu
+        )
 
     def _forced_side(self, g: ZoneGeometry | None) -> str | None:
         """The committed side where the zone's own choice differs but does not clearly lead

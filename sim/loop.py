@@ -22,6 +22,7 @@ import numpy as np
 from quadavoid.calib import Camera
 from quadavoid.datasets.world import World
 from quadavoid.errors import OptionsError
+from quadavoid.progress import Laps
 from quadavoid.sim.controllers import (
     Controller,
     ControllerOptions,
@@ -31,7 +32,14 @@ from quadavoid.sim.controllers import (
 )
 from quadavoid.sim.params import Gains, SimOptions, SimulationError
 from quadavoid.sim.scenario import FlightResult, fly_scenario, mission_scenario
-from quadavoid.sim.vision import VisionFrame, VisionSource, check_vision_mode, in_view, make_vision
+from quadavoid.sim.vision import (
+    RenderVisionOptions,
+    VisionFrame,
+    VisionSource,
+    check_vision_mode,
+    in_view,
+    make_vision,
+)
 from quadavoid.sim.wind import Wind
 
 Progress = Callable[[str, int, int], None]
@@ -54,9 +62,13 @@ class LoopOptions:
     dropout: float = 0.2  # points vision: fraction of visible keypoints missed per frame
     seed: int = 0  # vision noise and odometry
     controller_options: ControllerOptions = field(default_factory=ControllerOptions)
+    # render vision: correspondences (klt or sift), keyframe baseline, range
+    render: RenderVisionOptions = field(default_factory=RenderVisionOptions)
 
     def __post_init__(self) -> None:
         check_vision_mode(self.vision)
+        if not isinstance(self.render, RenderVisionOptions):
+            raise OptionsError("render", f"must be RenderVisionOptions, got {self.render!r}")
         check_controller_name(self.controller)
         for name in ("camera_rate_hz", "radius_m", "cruise_speed", "timeout_s"):
             v = getattr(self, name)
@@ -80,6 +92,11 @@ class FrameRecord:
     points: np.ndarray  # (N, 3) the points the decision used (memory included), base frame
     decision: Decision
     frame: VisionFrame | None = None  # the vision frame itself, kept only when asked
+    # Wall time of this frame per stage [s]: the vision source's own stages (render vision:
+    # render, detect, track, match, undistort, ransac, homography, pose, refine, triangulate,
+    # eq6), "memory" (PointMemory.update), the controller's ("zone", "control") or "decide".
+    time_s: dict[str, float] = field(default_factory=dict)
+    cpu_s: dict[str, float] = field(default_factory=dict)  # process CPU time, same stages [s]
 
     @property
     def num_points(self) -> int:
@@ -254,15 +271,29 @@ class _Pilot:
         if t + 1e-9 < self.next_frame:
             return self.heading
         self.next_frame = t + self.period
+        times: dict[str, float] = {}
+        cpu: dict[str, float] = {}
         if self.controller.looks:
             frame = self.vision.observe(t, state)
+            times.update(frame.time_s)
+            cpu.update(frame.cpu_s)
+            lap = Laps()
             points = self.memory.update(t, frame)
+            lap("memory")
             ok, reason = frame.ok, frame.reason
         else:
             frame, points, ok, reason = None, np.zeros((0, 3)), True, ""
+            lap = Laps()
         decision = self.controller.decide(t, state, points)
+        lap("decide")
+        if decision.time_s:  # the controller's own split (zone, control)
+            del lap.times["decide"], lap.cpu["decide"]
+            lap.times.update(decision.time_s)
+            lap.cpu.update(decision.cpu_s)
+        times.update(lap.times)
+        cpu.update(lap.cpu)
         kept = frame if self.keep_frames else None
-        self.records.append(FrameRecord(t, ok, reason, points, decision, kept))
+        self.records.append(FrameRecord(t, ok, reason, points, decision, kept, times, cpu))
         self.heading = decision.heading
         if self.progress is not None:
             self.progress("flying", min(int(t), int(self.timeout_s)), int(self.timeout_s))
@@ -301,7 +332,9 @@ def fly_world(
     check_mission(world, options.radius_m)
     scenario = mission_scenario(world)
     controller = make_controller(options.controller, world.path.goal, options.controller_options)
-    vision = make_vision(options.vision, world, options.seed, options.pixel_sigma, options.dropout)
+    vision = make_vision(
+        options.vision, world, options.seed, options.pixel_sigma, options.dropout, options.render
+    )
     pilot = _Pilot(world, options, controller, vision, keep_frames, progress)
     flight = fly_scenario(
         scenario,

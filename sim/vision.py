@@ -26,6 +26,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from quadavoid import checks
 from quadavoid.calib import Camera
 from quadavoid.datasets.world import Obstacle, World
 from quadavoid.errors import OptionsError
@@ -36,6 +37,9 @@ from quadavoid.frames import (
     rotation_from_euler,
     world_from_cam,
 )
+from quadavoid.progress import Laps
+from quadavoid.recon.features import FeatureOptions
+from quadavoid.recon.flow import TrackerOptions
 from quadavoid.recon.pose import projection_from_KRt, triangulate_linear
 from quadavoid.sim.params import SimulationError
 
@@ -51,6 +55,10 @@ class VisionFrame:
     pixels: np.ndarray | None = None  # (M, 2) keypoints seen in the image, for display
     image: np.ndarray | None = None  # the rendered image (render vision only)
     T_world_from_cam: np.ndarray | None = None  # (4, 4) the odometry's camera pose estimate
+    time_s: dict[str, float] = field(default_factory=dict)  # wall time per stage (render vision)
+    cpu_s: dict[str, float] = field(default_factory=dict)  # process CPU time per stage
+    # |z − z_true| / z_true (N,) of the points against the renderer's depth (when measured)
+    depth_rel_error: np.ndarray | None = None
 
 
 def body_pose(state: np.ndarray) -> np.ndarray:
@@ -283,14 +291,110 @@ def _trim(history: list, position: np.ndarray, min_baseline: float) -> None:
         history.pop(0)
 
 
+CORRESPONDENCES = ("klt", "sift")  # how render vision pairs pixels between two frames
+
+
+@dataclass(frozen=True)
+class RenderVisionOptions:
+    """Render vision: how correspondences are found, and the pairing of frames.
+
+    Either way the pair then goes through the same chain (``recon.estimate_two_view``:
+    normalized eight-point in RANSAC, E, its SVD, Eq. 4) and Eq. 6.
+    """
+
+    # "klt": SIFT keypoints (detector only) followed frame to frame by pyramidal Lucas–Kanade
+    # (recon.flow), detected again only where tracks thin out; "sift": SIFT keypoints and
+    # descriptors on every frame, matched per pair (ratio test, mutual check).
+    correspondences: str = "klt"
+    features: FeatureOptions = field(default_factory=FeatureOptions)  # sift mode's SIFT
+    tracker: TrackerOptions = field(default_factory=TrackerOptions)  # klt mode's tracker
+    method: str = "refined"  # recon.TwoViewOptions.method
+    min_baseline_m: float = 0.6  # a frame is paired with the latest one this far behind [m]
+    # The pair's pure-rotation test (recon.TwoViewOptions.check_rotation): the keyframe rule
+    # already puts the two cameras min_baseline_m apart by the odometry, so it is off.
+    check_rotation: bool = False
+    refine_max_points: int = 200  # recon.TwoViewOptions.refine_max_points (0: all)
+    max_range_m: float = 25.0  # points farther from the keyframe's camera are dropped [m]
+    # Compare each frame's points with the renderer's true depth (VisionFrame.depth_rel_error):
+    # a diagnostic for benchmarks and tests; the vehicle never sees it.
+    measure_depth: bool = False
+
+    def __post_init__(self) -> None:
+        checks.one_of(self, "correspondences", CORRESPONDENCES)
+        for name, kind in (("features", FeatureOptions), ("tracker", TrackerOptions)):
+            if not isinstance(getattr(self, name), kind):
+                raise OptionsError(name, f"must be {kind.__name__}, got {getattr(self, name)!r}")
+        checks.positive(self, "min_baseline_m")
+        checks.positive(self, "max_range_m")
+        checks.boolean(self, "measure_depth")
+        checks.boolean(self, "check_rotation")
+        checks.integer(self, "refine_max_points", minimum=0)
+        from quadavoid.recon.twoview import METHODS
+
+        checks.one_of(self, "method", METHODS)
+
+
+class _SiftCorrespondences:
+    """SIFT keypoints and descriptors once per frame, matched for every pair the frame is in."""
+
+    def __init__(self, options: FeatureOptions):
+        self.options = options
+
+    def frame(self, image: np.ndarray, lap: Laps) -> tuple[Any, np.ndarray]:
+        from quadavoid.recon import extract_features
+
+        feats = extract_features(image, self.options)
+        lap("detect")
+        return feats, feats.keypoints
+
+    def between(self, a: Any, b: Any, lap: Laps) -> tuple[np.ndarray, np.ndarray]:
+        from quadavoid.recon import match_features
+
+        m = match_features(a, b)
+        lap("match")
+        return a.keypoints[m[:, 0]], b.keypoints[m[:, 1]]
+
+
+class _TrackedCorrespondences:
+    """One Lucas–Kanade tracker over the flight; two frames correspond through common tracks."""
+
+    def __init__(self, options: TrackerOptions):
+        from quadavoid.recon.flow import KLTTracker
+
+        self.tracker = KLTTracker(options)
+
+    def frame(self, image: np.ndarray, lap: Laps) -> tuple[Any, np.ndarray]:
+        tracked = self.tracker.step(image)
+        lap("klt")  # the tracker's own split (track, detect) replaces this lap
+        _merge(lap, tracked.time_s, tracked.cpu_s, replace="klt")
+        return tracked, tracked.pixels
+
+    def between(self, a: Any, b: Any, lap: Laps) -> tuple[np.ndarray, np.ndarray]:
+        from quadavoid.recon.flow import correspondences_between
+
+        pa, pb = correspondences_between(a, b)
+        lap("match")
+        return pa, pb
+
+
+def _merge(lap: Laps, times: dict[str, float], cpu: dict[str, float], replace: str) -> None:
+    """Put a callee's own stage split in place of the lap ``replace`` that timed the call."""
+    lap.times.pop(replace, None)
+    lap.cpu.pop(replace, None)
+    for k in times:
+        lap.times[k] = lap.times.get(k, 0.0) + times[k]
+        lap.cpu[k] = lap.cpu.get(k, 0.0) + cpu.get(k, 0.0)
+
+
 class RenderVision:
     """Rendered frames through the full reconstruction pipeline of ``recon``.
 
     Each new frame is paired with the most recent earlier frame at least ``min_baseline_m``
     behind it by the odometry (a keyframe), not simply the previous one: flying forward at
     1.5 m/s and 10 Hz, consecutive frames are 0.15 m apart, and a point 10 m ahead and 1 m off
-    the flight line is then seen under 0.08° — its depth would be noise. Features are computed
-    once per frame and reused by every pair the frame is in.
+    the flight line is then seen under 0.08° — its depth would be noise. Correspondences come
+    from tracks (``klt``) or from SIFT descriptors computed once per frame and matched for each
+    pair the frame is in (``sift``); see :class:`RenderVisionOptions`.
     """
 
     name = "render"
@@ -301,68 +405,95 @@ class RenderVision:
         world: World,
         seed: int = 0,
         odometry: Odometry | None = None,
-        method: str = "refined",
-        min_baseline_m: float = 0.6,
-        max_range_m: float = 25.0,
+        options: RenderVisionOptions | None = None,
     ):
         from quadavoid.datasets.render import Renderer, RenderOptions
-        from quadavoid.recon import FeatureOptions, TwoViewOptions
+        from quadavoid.recon import TwoViewOptions
 
         if not world.quads:
             raise SimulationError(
                 f"render vision needs a world with faces to draw; {world.name} has none "
                 "(a real scene's cloud): use points or oracle vision"
             )
+        self.options = o = options or RenderVisionOptions()
         self.world = world
         self.camera = world.camera
         self.renderer = Renderer(world)
         self.render_options = RenderOptions()
         self.rng = np.random.default_rng(seed)
         self.odometry = odometry or Odometry(np.random.default_rng(seed + 1))
-        self.feature_options = FeatureOptions()
+        if o.correspondences == "klt":
+            self.pairs: Any = _TrackedCorrespondences(o.tracker)
+        else:
+            self.pairs = _SiftCorrespondences(o.features)
         # 0.5° keeps points whose depth is known to ~10 % at 0.5 px noise and f = 400 px.
-        self.two_view = TwoViewOptions(method=method, min_tri_angle_deg=0.5)
-        self.min_baseline_m = min_baseline_m
-        self.max_range_m = max_range_m
-        self._history: list[tuple[Any, np.ndarray, np.ndarray]] = []
+        self.two_view = TwoViewOptions(
+            method=o.method,
+            min_tri_angle_deg=0.5,
+            check_rotation=o.check_rotation,
+            refine_max_points=o.refine_max_points,
+        )
+        self.min_baseline_m = o.min_baseline_m
+        self.max_range_m = o.max_range_m
+        # (correspondence state, true depth or None, attitude, position) per remembered frame
+        self._history: list[tuple[Any, np.ndarray | None, np.ndarray, np.ndarray]] = []
 
     def observe(self, t: float, state: np.ndarray) -> VisionFrame:
-        from quadavoid.recon import ReconstructionError, extract_features, reconstruct_pair
+        from quadavoid.recon import ReconstructionError, estimate_two_view
 
+        lap = Laps()
         attitude_est, position_est = self.odometry.update(state)
-        image = self.renderer.render(
+        rendering = self.renderer.render(
             world_from_cam(body_pose(state)), self.render_options, self.rng
-        ).image
-        feats = extract_features(image, self.feature_options)
+        )
+        image = rendering.image
+        lap("render")
+        obs, shown = self.pairs.frame(image, lap)
         T_est = world_from_cam(pose_matrix(rotation_from_euler(*attitude_est), position_est))
         key = _keyframe(self._history, position_est, self.min_baseline_m)
-        self._history.append((feats, attitude_est, position_est))
+        depth = rendering.depth if self.options.measure_depth else None
+        self._history.append((obs, depth, attitude_est, position_est))
         _trim(self._history, position_est, self.min_baseline_m)
+
+        def frame(points=None, ok=False, reason="", errors=None) -> VisionFrame:
+            pts = np.zeros((0, 3)) if points is None else points
+            return VisionFrame(t, pts, ok, reason, shown, image, T_est, lap.times, lap.cpu, errors)
+
         if key is None:
-            return VisionFrame(
-                t,
-                np.zeros((0, 3)),
-                False,
-                "no keyframe far enough back",
-                feats.keypoints,
-                image,
-                T_est,
-            )
-        f0, att0, pos0 = key
+            return frame(reason="no keyframe far enough back")
+        obs0, depth0, att0, pos0 = key
         baseline = float(np.linalg.norm(position_est - pos0))
+        pix0, pix1 = self.pairs.between(obs0, obs, lap)
         try:
-            _, result = reconstruct_pair(f0, feats, self.camera, self.two_view)
+            result = estimate_two_view(pix0, pix1, self.camera, self.two_view)
         except ReconstructionError as exc:
-            return VisionFrame(t, np.zeros((0, 3)), False, str(exc), feats.keypoints, image, T_est)
+            return frame(reason=str(exc))
+        lap("two_view")
+        _merge(lap, result.time_s, result.cpu_s, replace="two_view")
         if not result.ok:
-            return VisionFrame(
-                t, np.zeros((0, 3)), False, result.reason, feats.keypoints, image, T_est
-            )
+            return frame(reason=result.reason)
         # E gives t up to scale: the odometry's baseline makes it metric.
         X1 = result.points_in_cam1 * (baseline / np.linalg.norm(result.t_cam2_from_cam1))
-        X1 = X1[np.linalg.norm(X1, axis=1) <= self.max_range_m]
-        pts = points_in_base_from_cam(X1, att0, pos0)
-        return VisionFrame(t, pts, True, "", feats.keypoints, image, T_est)
+        near = np.linalg.norm(X1, axis=1) <= self.max_range_m
+        X1 = X1[near]
+        pts = points_in_base_from_cam(X1, att0, pos0)  # Eq. 6
+        lap("eq6")
+        errors = None
+        if depth0 is not None:
+            errors = _depth_rel_error(X1, pix0[result.point_match_index[near]], depth0)
+        return frame(pts, True, "", errors)
+
+
+def _depth_rel_error(points_in_cam: np.ndarray, pixels: np.ndarray, depth: np.ndarray):
+    """|z − z_true| / z_true (M,) of points (M, 3) seen at ``pixels`` (M, 2) of a rendering whose
+    true depth map is ``depth`` (H, W); NaN where the nearest pixel sees nothing."""
+    h, w = depth.shape
+    u = np.clip(np.rint(pixels[:, 0]).astype(int), 0, w - 1)
+    v = np.clip(np.rint(pixels[:, 1]).astype(int), 0, h - 1)
+    z_true = depth[v, u].astype(np.float64)
+    with np.errstate(invalid="ignore"):
+        err = np.abs(points_in_cam[:, 2] - z_true) / z_true
+    return np.where(np.isfinite(z_true), err, np.nan)
 
 
 class VisionSource(Protocol):
@@ -376,13 +507,16 @@ class VisionSource(Protocol):
     def observe(self, t: float, state: np.ndarray) -> VisionFrame: ...
 
 
-# name → factory(world, seed, pixel_sigma, dropout); the noise levels apply to points vision.
-VISION: dict[str, Callable[[World, int, float, float], VisionSource]] = {
-    "render": lambda world, seed, pixel_sigma, dropout: RenderVision(world, seed=seed),
-    "points": lambda world, seed, pixel_sigma, dropout: PointsVision(
+# name → factory(world, seed, pixel_sigma, dropout, render options); the noise levels apply to
+# points vision, the render options to render vision.
+VISION: dict[str, Callable[[World, int, float, float, RenderVisionOptions], VisionSource]] = {
+    "render": lambda world, seed, pixel_sigma, dropout, ro: RenderVision(
+        world, seed=seed, options=ro
+    ),
+    "points": lambda world, seed, pixel_sigma, dropout, ro: PointsVision(
         world, seed=seed, pixel_sigma=pixel_sigma, dropout=dropout
     ),
-    "oracle": lambda world, seed, pixel_sigma, dropout: OracleVision(world, seed=seed),
+    "oracle": lambda world, seed, pixel_sigma, dropout, ro: OracleVision(world, seed=seed),
 }
 VISION_MODES = tuple(VISION)
 
@@ -396,8 +530,13 @@ def check_vision_mode(mode: str) -> None:
 
 
 def make_vision(
-    mode: str, world: World, seed: int = 0, pixel_sigma: float = 0.5, dropout: float = 0.2
+    mode: str,
+    world: World,
+    seed: int = 0,
+    pixel_sigma: float = 0.5,
+    dropout: float = 0.2,
+    render: RenderVisionOptions | None = None,
 ) -> VisionSource:
     """The vision source ``mode`` (one of :data:`VISION_MODES`) for ``world``."""
     check_vision_mode(mode)
-    return VISION[mode](world, seed, pixel_sigma, dropout)
+    return VISION[mode](world, seed, pixel_sigma, dropout, render or RenderVisionOptions())
