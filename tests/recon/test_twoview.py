@@ -103,6 +103,33 @@ def test_pure_rotation_is_reported(scene_factory):
     assert r.h_inlier_ratio > 0.9
 
 
+def test_rotation_check_off_skips_the_homography_test(scene_factory):
+    # The same near pure rotation: with the test off the pair is not refused for it (the
+    # caller vouches for the baseline) and no homography is fitted.
+    s = scene_factory(n=400, noise_px=0.3, t=(0.0, 0.0, 1e-4), rotvec=(0.0, 0.1, 0.02))
+    r = estimate_two_view(s.pixels1, s.pixels2, s.camera, TwoViewOptions(check_rotation=False))
+    assert not r.reason.startswith("near pure rotation")
+    assert "homography" not in r.time_s and r.h_inlier_ratio == 0.0
+
+
+def test_refinement_on_a_subset_keeps_the_pose(scene_factory):
+    s = scene_factory(n=1000, noise_px=0.5, outlier_ratio=0.3, seed=11)
+    errors = {}
+    for n in (0, 200):
+        opts = TwoViewOptions(max_error_px=1.5, refine_max_points=n)
+        r = estimate_two_view(s.pixels1, s.pixels2, s.camera, opts)
+        assert r.ok, r.reason
+        errors[n] = (
+            rotation_error_deg(r.R_cam2_from_cam1, s.R),
+            translation_direction_error_deg(r.t_cam2_from_cam1, s.t),
+        )
+    # Against the true pose: measured 0.02° / 0.27° on all points; 200 of them do as well as
+    # the bars test_noise_and_outliers sets for all.
+    assert errors[200][0] < 0.1 and errors[200][1] < 0.5
+    with pytest.raises(OptionsError):
+        TwoViewOptions(refine_max_points=5)
+
+
 def test_points_behind_cameras_are_reported(scene_factory):
     # Three groups of points, each in front of both cameras under a different one of the four
     # decompositions of the same E: every candidate has only about a third of them in front.

@@ -18,6 +18,7 @@ from quadavoid.sim.loop import LoopOptions, PointMemory, fly_world
 from quadavoid.sim.vision import (
     Odometry,
     PointsVision,
+    RenderVisionOptions,
     VisionFrame,
     body_pose,
     segment_hits_prism,
@@ -60,11 +61,30 @@ def test_demo_is_avoided(demo, vision):
 
 
 @pytest.mark.slow
-def test_demo_with_rendered_vision_meets_the_bars():
+@pytest.mark.parametrize("correspondences", ["klt", "sift"])
+def test_demo_with_rendered_vision_meets_the_bars(correspondences):
     world = load_world("demo")
-    s = fly_world(world, LoopOptions(vision="render")).summary()
+    render = RenderVisionOptions(correspondences=correspondences, measure_depth=True)
+    lf = fly_world(world, LoopOptions(vision="render", render=render), keep_frames=True)
+    s = lf.summary()
     _bars(s)
     assert s["vision_failures"] < 0.2 * s["vision_frames"]
+    # The loop's points against the renderer's true depth (odometry scale included): measured
+    # median 1.5 % either way.
+    err = np.concatenate([f.depth_rel_error for f in lf.log.frames if f.ok])
+    assert np.nanmedian(err) < 0.025
+    # every frame's stages are timed, wall and CPU
+    looked = [r for r in lf.log if r.frame is not None and r.frame.ok]
+    assert all({"render", "ransac", "zone", "memory"} <= set(r.cpu_s) for r in looked)
+
+
+def test_render_vision_options_are_checked():
+    with pytest.raises(OptionsError) as exc:
+        RenderVisionOptions(correspondences="orb")
+    assert exc.value.field == "correspondences"
+    with pytest.raises(OptionsError) as exc:
+        LoopOptions(render="klt")
+    assert exc.value.field == "render"
 
 
 def test_straight_baseline_hits_the_demo_box(demo):
