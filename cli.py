@@ -273,7 +273,8 @@ def dataset_verify(
 )
 @cli_errors(
     {"camera_rate_hz": "--camera-rate", "timeout_s": "--timeout", "baseline_m": "--baseline",
-     "goal_distance_m": "--goal-distance", "speed_m_s": "--wind-speed", "kind": "--wind"}
+     "goal_distance_m": "--goal-distance", "speed_m_s": "--wind-speed", "kind": "--wind",
+     "correspondences": "--correspondences"}
 )  # fmt: skip
 def fly(
     out: Path = Opt(Path("flight"), "--out", "-o", help="Folder for flight.json and the rest."),
@@ -292,6 +293,9 @@ def fly(
     goal_distance: float = Opt(20.0, help="Real scenes: goal this far ahead, m."),
     goal: str = Opt(None, help="Real scenes: goal x,y,z in the base frame."),
     timeout: float = Opt(90.0, help="Give up after this much simulated time, s."),
+    correspondences: str = Opt(
+        "klt", help="Render vision: klt (tracked keypoints) or sift (matched descriptors)."
+    ),
     json_out: bool = json_opt(),
     force: bool = force_opt(),
 ) -> None:
@@ -303,7 +307,7 @@ def fly(
     options = FlyOptions(
         scene, out, vision, controller, Wind.from_kind(wind, wind_speed, seed), seed,
         cruise_speed, camera_rate, timeout, term.parse_pair(frames, "--frames"), baseline,
-        goal_distance, term.parse_floats(goal, "--goal"), plot, rerun, force,
+        goal_distance, term.parse_floats(goal, "--goal"), plot, rerun, force, correspondences,
     )  # fmt: skip
     with progress(json_out) as view:
         report = action(options, view)

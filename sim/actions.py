@@ -29,7 +29,7 @@ from quadavoid.sim.controllers import CONTROLLERS, check_controller_name
 from quadavoid.sim.executors import ExecutorOptions
 from quadavoid.sim.loop import LoopFlight, LoopOptions, fly_world
 from quadavoid.sim.loop_output import write_loop_flight
-from quadavoid.sim.vision import check_vision_mode
+from quadavoid.sim.vision import RenderVisionOptions, check_vision_mode
 from quadavoid.sim.wind import Wind
 
 Progress = Callable[[str, int, int], None]
@@ -69,6 +69,8 @@ class FlyOptions:
     plot: bool = False  # also trajectory.png, our Fig. 10 (needs out)
     rerun: Path | None = None  # also a rerun recording (.rrd) here (needs out)
     force: bool = False  # replace existing outputs
+    # Render vision's correspondences: "klt" (tracked keypoints) or "sift" (matched descriptors)
+    correspondences: str = "klt"
 
     def __post_init__(self) -> None:
         if not str(self.scene):
@@ -83,6 +85,7 @@ class FlyOptions:
         for name in ("cruise_speed", "camera_rate_hz", "timeout_s"):
             _positive(name, getattr(self, name))
         check_real_inputs(self.frames, self.baseline_m, self.goal_distance_m, self.goal)
+        RenderVisionOptions(correspondences=self.correspondences)  # checks the name
         if self.out is None:
             for name in ("plot", "rerun"):
                 if getattr(self, name):
@@ -108,6 +111,7 @@ class FlyOptions:
             cruise_speed=self.cruise_speed,
             timeout_s=self.timeout_s,
             seed=self.seed,
+            render=RenderVisionOptions(correspondences=self.correspondences),
         )
 
 

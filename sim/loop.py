@@ -183,6 +183,10 @@ class LoopFlight:
             {
                 "scene": self.world.name,
                 "vision": self.options.vision,
+                # how render vision paired pixels (klt or sift); None for the other sources
+                "correspondences": self.options.render.correspondences
+                if self.options.vision == "render"
+                else None,
                 "controller": self.options.controller,
                 "status": "collided" if self.reached and self.collision else base["status"],
                 "success": self.success,

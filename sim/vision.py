@@ -11,8 +11,9 @@ points, render vision draws its quads:
   and triangulated with the paper's Eq. 4 from the *odometry's* relative pose, then taken to the
   base frame with Eq. 6 — the reconstruction without images, for fast campaigns;
 * :class:`RenderVision` — the world rendered from the true pose through the mount of Eq. 6,
-  then the whole of ``recon``: SIFT, matching, eight-point/RANSAC, pose, Eq. 4, Eq. 6, with the
-  metric scale from the odometry's baseline.
+  then correspondences (Lucas–Kanade tracks, ``recon.flow``, or SIFT matches) and the rest of
+  ``recon``: eight-point/RANSAC, pose, Eq. 4, Eq. 6, with the metric scale from the odometry's
+  baseline.
 
 The odometry is simulated: the true pose with seeded noise (:class:`Odometry`), never the truth
 itself. Every source is deterministic for a seed.

@@ -30,6 +30,7 @@ from quadavoid.sim.actions import CampaignOptions, FlyOptions, campaign, fly
         ({"goal": (0.0, 0.0, 5.0)}, "goal"),  # straight above the start: nowhere to fly
         ({"plot": True}, "plot"),  # no output folder
         ({"scene": ""}, "scene"),
+        ({"correspondences": "orb"}, "correspondences"),
     ],
 )
 def test_fly_options_name_the_field(kwargs, field):

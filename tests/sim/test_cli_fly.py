@@ -129,6 +129,10 @@ def test_fly_bad_input_writes_nothing(flown, tmp_path):
         CliRunner().invoke(app, ["fly", "--controller", "magic", "--out", str(new)]),
         "unknown controller",
     )
+    _one_line_error(
+        CliRunner().invoke(app, ["fly", "--correspondences", "orb", "--out", str(new)]),
+        "--correspondences",
+    )
     bad = tmp_path / "bad.toml"
     from importlib import resources
 
