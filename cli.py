@@ -275,7 +275,8 @@ def dataset_verify(
 @cli_errors(
     {"camera_rate_hz": "--camera-rate", "timeout_s": "--timeout", "baseline_m": "--baseline",
      "goal_distance_m": "--goal-distance", "speed_m_s": "--wind-speed", "kind": "--wind",
-     "start_frame": "--start-frame", "goal_frame": "--goal"}
+     "start_frame": "--start-frame", "goal_frame": "--goal",
+     "correspondences": "--correspondences"}
 )  # fmt: skip
 def fly(
     out: Path = Opt(Path("flight"), "--out", "-o", help="Folder for flight.json and the rest."),
@@ -297,6 +298,9 @@ def fly(
     goal: str = Opt(None, help="Real scenes: goal x,y,z in the base frame, or frame:J."),
     start_frame: int = Opt(None, help="Real scenes: start at this camera of the sequence model."),
     timeout: float = Opt(90.0, help="Give up after this much simulated time, s."),
+    correspondences: str = Opt(
+        "klt", help="Render vision: klt (tracked keypoints) or sift (matched descriptors)."
+    ),
     json_out: bool = json_opt(),
     force: bool = force_opt(),
 ) -> None:
@@ -310,7 +314,7 @@ def fly(
         scene, out, vision, controller, Wind.from_kind(wind, wind_speed, seed), seed,
         cruise_speed, camera_rate, timeout, term.parse_pair(frames, "--frames"), baseline,
         goal_distance, goal_xyz, plot, rerun, force, start_frame=start_frame,
-        goal_frame=goal_frame,
+        goal_frame=goal_frame, correspondences=correspondences,
     )  # fmt: skip
     with progress(json_out) as view:
         report = action(options, view)

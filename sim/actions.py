@@ -30,7 +30,7 @@ from quadavoid.sim.controllers import CAMPAIGN_CONTROLLERS, check_controller_nam
 from quadavoid.sim.executors import ExecutorOptions
 from quadavoid.sim.loop import LoopFlight, LoopOptions, fly_world
 from quadavoid.sim.loop_output import write_loop_flight
-from quadavoid.sim.vision import check_vision_mode
+from quadavoid.sim.vision import RenderVisionOptions, check_vision_mode
 from quadavoid.sim.wind import Wind
 
 Progress = Callable[[str, int, int], None]
@@ -76,6 +76,8 @@ class FlyOptions:
     # flown this way.
     start_frame: int | None = None
     goal_frame: int | None = None
+    # Render vision's correspondences: "klt" (tracked keypoints) or "sift" (matched descriptors)
+    correspondences: str = "klt"
 
     def __post_init__(self) -> None:
         for name in ("start_frame", "goal_frame"):
@@ -96,6 +98,7 @@ class FlyOptions:
         for name in ("cruise_speed", "camera_rate_hz", "timeout_s"):
             _positive(name, getattr(self, name))
         check_real_inputs(self.frames, self.baseline_m, self.goal_distance_m, self.goal)
+        RenderVisionOptions(correspondences=self.correspondences)  # checks the name
         if self.out is None:
             for name in ("plot", "rerun"):
                 if getattr(self, name):
@@ -129,6 +132,7 @@ class FlyOptions:
             cruise_speed=self.cruise_speed,
             timeout_s=self.timeout_s,
             seed=self.seed,
+            render=RenderVisionOptions(correspondences=self.correspondences),
         )
 
 
