@@ -150,8 +150,8 @@ def write_rerun(
         for k, rep in enumerate(pairs):
             rec.set_time("pair", sequence=k)
             res = rep.result
-            R = res.R_cam2_from_cam1 if res.ok else np.eye(3)
-            t = res.t_cam2_from_cam1 * (rep.scale_m or 1.0) if res.ok else np.zeros(3)
+            R = res.R_cam2_from_cam1 if res.has_pose else np.eye(3)
+            t = res.t_cam2_from_cam1 * (rep.scale_m or 1.0) if res.has_pose else np.zeros(3)
             for tag, idx, Rc, tc in (
                 ("cam1", rep.i, np.eye(3), np.zeros(3)),
                 ("cam2", rep.j, R, t),
@@ -178,7 +178,7 @@ def write_rerun(
                 strips = np.stack([f1[m[:, 0]], f2[m[:, 1]]], axis=1)  # (M, 2, 2) flow in image 2
                 colors = np.where(inl[:, None], [[0, 200, 0]], [[220, 40, 40]]).astype(np.uint8)
                 rec.log("world/cam2/image/matches", rr.LineStrips2D(strips, colors=colors))
-            if res.ok and len(rep.points_in_cam1):
+            if res.has_pose and len(rep.points_in_cam1):
                 rec.log("world/points", rr.Points3D(rep.points_in_cam1, radii=0.02))
             else:
                 rec.log("world/points", rr.Clear(recursive=False))
@@ -220,7 +220,7 @@ def write_outputs(
     check_writable(out / "reconstruction.json", force=force)  # before any work
     files: dict[str, Any] = {"reconstruction": named(out / "reconstruction.json"), "pairs": {}}
     for rep in report.pairs:
-        if not rep.result.ok or len(rep.points_in_cam1) == 0:
+        if not rep.result.has_pose or len(rep.points_in_cam1) == 0:
             continue
         folder = out / "pairs" / pair_folder_name(rep.i, rep.j)
         res = rep.result

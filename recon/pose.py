@@ -227,3 +227,86 @@ def refine_relative_pose(
     Rr = U @ Vt
     rms = float(np.sqrt(np.mean(fun(sol.x) ** 2))) if len(x1n) else 0.0
     return Rr, tr, rms
+
+
+# ------------------------------------------------------------------------------------------
+# Uncertainty of the refined pose
+# ------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class PoseCovariance:
+    """First-order covariance of a relative pose (R, t/|t|) from the Sampson residuals.
+
+    Perturbation model (the refinement's own parametrization): ``R_true = Exp(δ) · R`` with
+    δ (3,) in radians along camera 2's axes, and ``t_true ∝ t + B · β`` with β (2,) in
+    radians along the columns of ``tangent_basis`` B (3, 2), orthonormal and ⟂ t, so that
+    a small β rotates the unit direction by |β| rad. ``cov`` is the joint (5, 5) covariance
+    of (δ, β) in rad²; it is σ² (JᵀJ)⁻¹ with J the Jacobian of the Sampson distances in px
+    and σ² = SSR / (n − 5) (the Gauss–Newton approximation, H&Z §5.2.3 / Triggs et al.).
+    """
+
+    cov: np.ndarray  # (5, 5) rad², order (δx, δy, δz, β1, β2)
+    tangent_basis: np.ndarray  # (3, 2) B: the translation-direction axes, in camera 2
+    residual_sigma_px: float  # σ = √(SSR / (n − 5)) of the Sampson distances, px
+    num_points: int  # n, the residuals used
+    condition: float  # condition number of JᵀJ (large: a direction is not observed)
+
+    @property
+    def rot_cov(self) -> np.ndarray:
+        """(3, 3) rad²: covariance of δ, camera 2's axes."""
+        return self.cov[:3, :3]
+
+    @property
+    def trans_dir_cov(self) -> np.ndarray:
+        """(3, 3) rad² (rank 2): covariance of the unit direction's change, camera 2's axes."""
+        B = self.tangent_basis
+        return B @ self.cov[3:, 3:] @ B.T
+
+    @property
+    def rot_sigma_rad(self) -> float:
+        """√trace: the RMS of the rotation-error angle |δ| predicted by the covariance."""
+        return float(np.sqrt(max(np.trace(self.rot_cov), 0.0)))
+
+    @property
+    def trans_dir_sigma_rad(self) -> float:
+        """√trace: the RMS angle between the true and the estimated translation direction."""
+        return float(np.sqrt(max(np.trace(self.cov[3:, 3:]), 0.0)))
+
+
+def relative_pose_covariance(
+    R: np.ndarray, t: np.ndarray, x1n: np.ndarray, x2n: np.ndarray, focal_px: float
+) -> PoseCovariance | None:
+    """Gauss–Newton covariance of (R, t) at the solution over normalized inliers (N, 2) each.
+
+    The Jacobian of the Sampson distances (px, scaled by ``focal_px`` as in
+    :func:`refine_relative_pose`) is taken by central differences in the refinement's five
+    parameters; None when fewer than six points or JᵀJ is singular.
+    """
+    n = len(x1n)
+    if n < 6:
+        return None
+    R0 = np.asarray(R, dtype=np.float64)
+    t0 = np.asarray(t, dtype=np.float64) / np.linalg.norm(t)
+    B = _tangent_basis(t0)
+
+    def fun(p: np.ndarray) -> np.ndarray:
+        tp = t0 + B @ p[3:]
+        Ep = essential_from_pose(rotation_from_vector(p[:3]) @ R0, tp / np.linalg.norm(tp))
+        return focal_px * signed_sampson(Ep, x1n, x2n)
+
+    h = 1e-6
+    r0 = fun(np.zeros(5))
+    J = np.empty((n, 5))
+    for k in range(5):
+        dp = np.zeros(5)
+        dp[k] = h
+        J[:, k] = (fun(dp) - fun(-dp)) / (2 * h)
+    JtJ = J.T @ J
+    s = np.linalg.svd(JtJ, compute_uv=False)
+    if not np.all(np.isfinite(s)) or s[-1] <= 1e-12 * s[0]:
+        return None
+    sigma2 = float(r0 @ r0) / (n - 5)
+    cov = sigma2 * np.linalg.inv(JtJ)
+    cov = 0.5 * (cov + cov.T)
+    return PoseCovariance(cov, B, float(np.sqrt(sigma2)), n, float(s[0] / s[-1]))

@@ -106,7 +106,8 @@ class SequenceReport:
         ok = [p for p in self.pairs if p.result.ok]
         s: dict[str, Any] = {
             "pairs_ok": len(ok),
-            "pairs_failed": len(self.pairs) - len(ok),
+            "pairs_uncertain": sum(p.result.status == "uncertain" for p in self.pairs),
+            "pairs_failed": sum(p.result.status == "failed" for p in self.pairs),
             "rot_err_deg": summarize([p.rot_err_deg for p in ok if p.rot_err_deg is not None]),
             "trans_dir_err_deg": summarize(
                 [p.trans_dir_err_deg for p in ok if p.trans_dir_err_deg is not None]
@@ -186,13 +187,13 @@ def reconstruct_sequence(
             rep.scale_m, rep.scale_source = gt_base, "ground truth"
         elif baseline_m is not None:
             rep.scale_m, rep.scale_source = float(baseline_m), "baseline_m"
-        if res.ok and T_rel is not None:
+        if res.has_pose and T_rel is not None:
             rep.rot_err_deg = rotation_error_deg(res.R_cam2_from_cam1, T_rel[:3, :3])
             if np.linalg.norm(T_rel[:3, 3]) > 0:
                 rep.trans_dir_err_deg = translation_direction_error_deg(
                     res.t_cam2_from_cam1, T_rel[:3, 3]
                 )
-        if res.ok:
+        if res.has_pose:
             rep.points_in_cam1 = res.points_in_cam1 * (rep.scale_m or 1.0)
             if attitude is not None and position is not None:
                 rep.points_in_base = points_in_base_from_cam(rep.points_in_cam1, attitude, position)
@@ -256,7 +257,7 @@ class _PycolmapCheck:
         out[f"{prefix}_status"] = "ok" if ref.R is not None else ref.error
         if ref.R is not None and ref.error:
             out[f"{prefix}_status"] = f"ok ({ref.error})"  # e.g. COLMAP classed it PLANAR
-        if ref.R is not None and res.ok:
+        if ref.R is not None and res.has_pose:
             out[f"{prefix}_rot_diff_deg"] = rotation_error_deg(res.R_cam2_from_cam1, ref.R)
             out[f"{prefix}_trans_dir_diff_deg"] = translation_direction_error_deg(
                 res.t_cam2_from_cam1, ref.t

@@ -7,6 +7,8 @@
   first camera; ``points_base.ply`` after Eq. 6 when the body's attitude and position at that
   frame are given;
 * ``trajectory.tum``: its camera-to-world poses (``evo_ape tum`` reads them);
+* ``trajectory_cov.txt``: beside it, each pose's uncertainty from the bundle adjustment
+  (:func:`uncertainty_text`);
 * ``sequence.json``: the report;
 * ``sequence.rrd`` (optional): a rerun recording, the model growing frame by frame.
 """
@@ -27,7 +29,7 @@ from quadavoid.frames import points_in_base_from_cam
 from quadavoid.recon.export import write_ply
 from quadavoid.recon.trajectory_io import write_tum
 
-OUTPUT_NAMES = ("sparse", "points.ply", "trajectory.tum", "sequence.json")
+OUTPUT_NAMES = ("sparse", "points.ply", "trajectory.tum", "trajectory_cov.txt", "sequence.json")
 
 
 def check_outputs(out_dir: str | os.PathLike[str], *, force: bool) -> Path:
@@ -53,6 +55,29 @@ def write_colmap_model(folder: str | os.PathLike[str], reconstruction: Any, *, f
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return target
+
+
+def uncertainty_text(timestamps: np.ndarray, cameras: list[Any]) -> str:
+    """The side file of ``trajectory.tum``: one line per pose, in the same order.
+
+    ``timestamp pos_sigma rot_sigma_deg pxx pxy pxz pyy pyz pzz rxx rxy rxz ryy ryz rzz``:
+    σ = √trace (RMS error), the camera centre's covariance p·· in the trajectory's world frame
+    (model units², m² when metric), the rotation's r·· on the camera's axes (°²).
+    """
+    lines = [
+        "# timestamp pos_sigma rot_sigma_deg pxx pxy pxz pyy pyz pzz rxx rxy rxz ryy ryz rzz "
+        "(camera centre: world frame, model units; rotation: camera axes, degrees)"
+    ]
+    iu = np.triu_indices(3)
+    for c in cameras:
+        vals = (
+            c.position_sigma_m,
+            c.rotation_sigma_deg,
+            *c.position_cov_m2[iu],
+            *c.rotation_cov_deg2[iu],
+        )
+        lines.append(f"{timestamps[c.frame]:.9f} " + " ".join(f"{v:.6g}" for v in vals))
+    return "\n".join(lines) + "\n"
 
 
 def write_sequence_outputs(
@@ -91,6 +116,15 @@ def write_sequence_outputs(
         files["trajectory"] = str(
             write_tum(out / "trajectory.tum", ts, main.T_world_from_cam, force=force)
         )
+        cov = getattr(report, "covariance", None)
+        if cov is not None and cov.cameras:
+            files["trajectory_cov"] = str(
+                write_text_atomic(
+                    out / "trajectory_cov.txt",
+                    uncertainty_text(report.timestamps, cov.cameras),
+                    force=force,
+                )
+            )
         if rerun:
             files["rerun"] = str(
                 write_sequence_rerun(out / "sequence.rrd", report, camera, image_bgr, force=force)

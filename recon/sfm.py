@@ -199,6 +199,8 @@ class SequenceModelReport:
     metrics: dict[str, Any] | None = None  # against ground truth, the largest segment
     pycolmap: dict[str, Any] | None = None  # the same for pycolmap's incremental mapper
     files: dict[str, str] = field(default_factory=dict)
+    # per-camera pose uncertainty of the largest segment (recon.sfm_covariance), after BA
+    covariance: Any = field(default=None, repr=False)
 
     @property
     def main(self) -> Segment | None:
@@ -230,6 +232,8 @@ class SequenceModelReport:
             out.update(self.metrics)
         if self.pycolmap is not None:
             out["pycolmap"] = self.pycolmap
+        if self.covariance is not None:
+            out["camera_uncertainty"] = self.covariance.to_dict()
         out["files"] = dict(self.files)
         return out
 
@@ -364,7 +368,7 @@ class _SegmentMapper:
                 res = estimate_two_view(
                     f1.keypoints[m[:, 0]], f2.keypoints[m[:, 1]], ctx.camera, opt.two_view
                 )
-                if not res.ok:
+                if not res.has_pose:
                     why = f"pair {i}:{j}: {res.reason}"
                     continue
                 angle = res.median_tri_angle_deg or 0.0
@@ -467,7 +471,7 @@ class _SegmentMapper:
             ctx.camera,
             opt.two_view,
         )
-        if not res.ok:
+        if not res.has_pose:
             return f"pair {g}:{f}: {res.reason}"
         rows = m[res.point_match_index]
         tg = ctx.tracks.track_of[g][rows[:, 0]]
@@ -953,6 +957,14 @@ def reconstruct_sequence_model(
         report.metrics = trajectory_metrics(
             main.T_world_from_cam, gt[main.frames], opt.rpe_delta_frames
         )
+    if main is not None:
+        from quadavoid.recon.sfm_covariance import estimate_camera_covariances
+
+        t_cov = time.perf_counter()
+        report.covariance = estimate_camera_covariances(
+            main.reconstruction, {f + 1: f for f in main.frames}
+        )
+        times["covariance"] = time.perf_counter() - t_cov
     if opt.check_pycolmap:
         report.pycolmap = _pycolmap_check(scene, cam, opt, gt, progress)
     if opt.out_dir is not None:

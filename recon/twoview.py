@@ -20,6 +20,13 @@ import numpy as np
 
 from quadavoid import checks
 from quadavoid.progress import Laps
+from quadavoid.recon.confidence import (
+    DEFAULT_MAX_ROT_SIGMA_DEG,
+    DEFAULT_MIN_CONFIDENCE,
+    PoseAssessment,
+    assess_pose,
+    status_from,
+)
 from quadavoid.recon.epipolar import (
     EightPointEstimator,
     HomographyEstimator,
@@ -30,9 +37,11 @@ from quadavoid.recon.epipolar import (
 from quadavoid.recon.errors import ReconstructionError
 from quadavoid.recon.features import Features, MatchOptions, match_features
 from quadavoid.recon.pose import (
+    PoseCovariance,
     pose_from_essential,
     projection_from_KRt,
     refine_relative_pose,
+    relative_pose_covariance,
     triangulate_linear,
     triangulation_angles,
 )
@@ -74,6 +83,11 @@ class TwoViewOptions:
     refine_loss: str = "cauchy"  # scipy least_squares loss of the (R, t) refinement
     refine_inlier_multiplier: float = 3.0  # refine on points within this × max_error_px
     seed: int = 0  # RANSAC random seed
+    # A pose is "uncertain" (estimated, but not to be trusted) when its confidence
+    # (recon.confidence) is below this or its calibrated rotation σ above the next; the
+    # defaults are the calibrated ones (README: "How sure a pose is").
+    min_confidence: float = DEFAULT_MIN_CONFIDENCE
+    max_rot_sigma_deg: float = DEFAULT_MAX_ROT_SIGMA_DEG
 
     def __post_init__(self) -> None:
         checks.one_of(self, "method", METHODS)
@@ -99,14 +113,17 @@ class TwoViewOptions:
         checks.probability(self, "min_front_ratio")
         checks.one_of(self, "refine_loss", REFINE_LOSSES)
         checks.integer(self, "seed", minimum=0)
+        checks.probability(self, "min_confidence")
+        checks.positive(self, "max_rot_sigma_deg")
 
 
 @dataclass
 class TwoViewResult:
     """Outcome of one pair. Arrays index the N input matches unless stated."""
 
-    status: str  # "ok" or "failed"
-    reason: str  # why it failed ("" when ok)
+    # "ok"; "uncertain" (a pose, but its confidence is too low to use it); "failed" (none)
+    status: str
+    reason: str  # why it failed or is uncertain ("" when ok)
     num_matches: int
     num_inliers: int = 0
     inlier_mask: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))  # (N,)
@@ -119,11 +136,23 @@ class TwoViewResult:
     median_tri_angle_deg: float | None = None
     h_inlier_ratio: float | None = None
     num_trials: int = 0
+    # Uncertainty (recon.confidence): the Gauss–Newton covariance of the pose at the solution,
+    # the spread of the inliers' ray angles, and the confidence that combines them.
+    covariance: PoseCovariance | None = None
+    inlier_ratio: float | None = None  # epipolar inliers / matches
+    tri_angle_deg: dict[str, float] | None = None  # p10, p50, p90 of the inliers' ray angles
+    assessment: PoseAssessment | None = None  # sigmas (calibrated), confidence, status rule
     time_s: dict[str, float] = field(default_factory=dict)  # per-stage wall times
 
     @property
     def ok(self) -> bool:
+        """A pose that may be used (status "ok")."""
         return self.status == "ok"
+
+    @property
+    def has_pose(self) -> bool:
+        """A pose was estimated (status "ok" or "uncertain")."""
+        return self.status != "failed"
 
     def summary(self) -> dict[str, Any]:
         """JSON-ready scalars and the pose (lists of floats)."""
@@ -143,8 +172,28 @@ class TwoViewResult:
             "median_tri_angle_deg": self.median_tri_angle_deg,
             "h_inlier_ratio": self.h_inlier_ratio,
             "num_trials": self.num_trials,
+            "inlier_ratio": self.inlier_ratio,
+            "tri_angle_deg": self.tri_angle_deg,
+            **_assessment_fields(self.assessment),
             "time_s": dict(self.time_s),
         }
+
+
+_NO_ASSESSMENT = dict.fromkeys(
+    (
+        "rot_sigma_deg",
+        "trans_dir_sigma_deg",
+        "rot_cov_deg2",
+        "trans_dir_cov_deg2",
+        "residual_sigma_px",
+        "confidence",
+        "confidence_factors",
+    )
+)
+
+
+def _assessment_fields(assessment: PoseAssessment | None) -> dict[str, Any]:
+    return _NO_ASSESSMENT if assessment is None else assessment.to_dict()
 
 
 def _check_pixels(p: np.ndarray, name: str) -> np.ndarray:
@@ -269,6 +318,8 @@ def estimate_two_view(
             R, t = choice.R, choice.t
         lap("refine")
     num_inliers = int(np.count_nonzero(inl))
+    cov = relative_pose_covariance(R, t, n1[inl], n2[inl], focal)
+    lap("covariance")
 
     # Eq. 1 and Eq. 3–4 on the inliers, then keep points in front, well reprojected and with
     # enough parallax.
@@ -314,10 +365,19 @@ def estimate_two_view(
         & (angles >= opt.min_tri_angle_deg)
     )
     rms = float(np.sqrt(np.mean(np.r_[e1[keep], e2[keep]] ** 2))) if np.any(keep) else None
+    inlier_ratio = num_inliers / n
+    tri = angles[front]
+    tri_q = {f"p{q}": float(np.percentile(tri, q)) for q in (10, 50, 90)}
+    assessment = assess_pose(cov, inlier_ratio, num_inliers, med_angle, float(h_ratio))
+    status, reason = status_from(assessment, opt.min_confidence, opt.max_rot_sigma_deg)
     return TwoViewResult(
-        "ok",
-        "",
+        status,
+        reason,
         n,
+        covariance=cov,
+        inlier_ratio=inlier_ratio,
+        tri_angle_deg=tri_q,
+        assessment=assessment,
         R_cam2_from_cam1=R,
         t_cam2_from_cam1=t,
         E=E,

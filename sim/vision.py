@@ -304,6 +304,7 @@ class RenderVision:
         method: str = "refined",
         min_baseline_m: float = 0.6,
         max_range_m: float = 25.0,
+        drop_uncertain: bool = True,
     ):
         from quadavoid.datasets.render import Renderer, RenderOptions
         from quadavoid.recon import FeatureOptions, TwoViewOptions
@@ -324,6 +325,10 @@ class RenderVision:
         self.two_view = TwoViewOptions(method=method, min_tri_angle_deg=0.5)
         self.min_baseline_m = min_baseline_m
         self.max_range_m = max_range_m
+        # A pose whose status is "uncertain" (recon.confidence) gives no points: its depths
+        # would carry its rotation error into the obstacle zone. False keeps them (the
+        # behaviour before poses carried a confidence), for comparison.
+        self.drop_uncertain = drop_uncertain
         self._history: list[tuple[Any, np.ndarray, np.ndarray]] = []
 
     def observe(self, t: float, state: np.ndarray) -> VisionFrame:
@@ -354,10 +359,9 @@ class RenderVision:
             _, result = reconstruct_pair(f0, feats, self.camera, self.two_view)
         except ReconstructionError as exc:
             return VisionFrame(t, np.zeros((0, 3)), False, str(exc), feats.keypoints, image, T_est)
-        if not result.ok:
-            return VisionFrame(
-                t, np.zeros((0, 3)), False, result.reason, feats.keypoints, image, T_est
-            )
+        if not (result.ok or (result.has_pose and not self.drop_uncertain)):
+            why = f"uncertain: {result.reason}" if result.has_pose else result.reason
+            return VisionFrame(t, np.zeros((0, 3)), False, why, feats.keypoints, image, T_est)
         # E gives t up to scale: the odometry's baseline makes it metric.
         X1 = result.points_in_cam1 * (baseline / np.linalg.norm(result.t_cam2_from_cam1))
         X1 = X1[np.linalg.norm(X1, axis=1) <= self.max_range_m]
