@@ -451,7 +451,8 @@ def fuzzy(
 )
 @cli_errors(
     {"scene": "SCENE", "out_dir": "--out", "rerun_path": "--rerun", "baseline_m": "--baseline",
-     "attitude_deg": "--attitude", "position_m": "--position", "max_error_px": "--max-error"}
+     "attitude_deg": "--attitude", "position_m": "--position", "max_error_px": "--max-error",
+     "min_confidence": "--min-confidence"}
 )  # fmt: skip
 def reconstruct(
     scene: Path = Arg(..., help="A folder of images (with --camera) or a dataset folder."),
@@ -464,6 +465,9 @@ def reconstruct(
     position: str = Opt(None, help="Body x,y,z in the base frame at image 1, m (Eq. 6)."),
     max_error: float = Opt(1.0, help="RANSAC inlier threshold (Sampson distance), px."),
     seed: int = Opt(0, help="RANSAC random seed."),
+    min_confidence: float = Opt(
+        None, help="Poses below this confidence are 'uncertain' (default: the calibrated 0.5)."
+    ),
     max_features: int = Opt(0, help="SIFT: keep the strongest N keypoints (0: all)."),
     contrast_threshold: float = Opt(0.04, help="SIFT contrast threshold (OpenCV's)."),
     first_octave: int = Opt(-1, help="SIFT's first octave: -1 (upsampled) or 0 (~4× faster)."),
@@ -485,7 +489,8 @@ def reconstruct(
         chosen = tuple(term.parse_pair(p, "--pairs") for p in pairs.split(","))
     options = ReconstructOptions(
         scene, camera, chosen, pairs == "all", step,
-        TwoViewOptions(method=method, max_error_px=max_error, seed=seed),
+        TwoViewOptions(method=method, max_error_px=max_error, seed=seed,
+                       **({} if min_confidence is None else {"min_confidence": min_confidence})),
         FeatureOptions(max_features=max_features, contrast_threshold=contrast_threshold,
                        first_octave=first_octave),
         baseline, term.parse_floats(attitude, "--attitude"),
@@ -509,13 +514,19 @@ def reconstruct(
         rows = [
             [f"{p['i']}-{p['j']}", Text(p["status"], "" if p["status"] == "ok" else "red"),
              p["num_matches"], p["num_inliers"], p["num_points"], fmt(p["reproj_rms_px"], ".3f"),
-             fmt(p["rot_err_deg"], ".3f"), fmt(p["trans_dir_err_deg"], ".2f")]
+             fmt(p["confidence"], ".2f"), fmt(p["rot_sigma_deg"], ".3f"),
+             fmt(p["rot_err_deg"], ".3f"), fmt(p["trans_dir_sigma_deg"], ".2f"),
+             fmt(p["trans_dir_err_deg"], ".2f")]
             for p in report.pairs
         ]  # fmt: skip
-        columns = ["pair", "status", "matches", "inliers", "points", "rms px", "rot°", "t dir°"]
+        columns = ["pair", "status", "matches", "inliers", "points", "rms px", "conf", "rot σ°",
+                   "rot°", "t dir σ°", "t dir°"]  # fmt: skip
         term.show_table(console, "pairs", columns, rows)
         s = report.summary
-        line = f"{s['pairs_ok']} pairs ok, {s['pairs_failed']} failed"
+        line = (
+            f"{s['pairs_ok']} pairs ok, {s['pairs_uncertain']} uncertain, "
+            f"{s['pairs_failed']} failed"
+        )
         if s["rot_err_deg"]["median"] is not None:
             line += f"; rotation error median {s['rot_err_deg']['median']:.3f}°"
             line += f", translation direction {s['trans_dir_err_deg']['median']:.2f}°"

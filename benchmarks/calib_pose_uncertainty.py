@@ -12,9 +12,11 @@ estimated: the true rotation error |δ| (geodesic angle) against the reported
 Mahalanobis distance of δ under the 3×3 covariance (χ² with 3 degrees of freedom), and the same
 for the translation direction (2 degrees of freedom).
 
-Coverage figures printed per set and for all "ok" pairs: the fraction with |δ| ≤ 1σ, ≤ 3σ; the
-fraction with Mahalanobis² below the χ²₃ 68.3 % and 99.73 % quantiles (the same coverage a
-1-D Gaussian has at 1σ and 3σ); the largest rotation error among "ok" pairs. The last stdout
+Coverage figures printed per set and for all "ok" pairs, with the reported (calibrated) sigmas
+and with the raw Gauss–Newton ones: the fraction with |δ| ≤ 1σ, ≤ 3σ (σ = √trace, the
+predicted RMS error angle: ~61 % and ~100 % for an isotropic 3-D Gaussian, 68 % and 99.7 % for
+one dominated by one axis); the fraction with Mahalanobis² below the χ²₃ 68.3 % and 99.73 %
+quantiles; the largest rotation error among "ok" pairs. The last stdout
 line is one JSON object with all figures.
 """
 
@@ -84,6 +86,9 @@ def pair_record(set_name: str, rep, T_rel: np.ndarray) -> dict:
         nb = np.linalg.norm(beta_dir)
         beta = beta_dir / nb * ang if nb > 0 else np.zeros(2)
         rec["trans_mahal2_raw"] = float(beta @ np.linalg.solve(cov.cov[3:, 3:], beta))
+    if a is not None:
+        d_deg = np.degrees(delta)
+        rec["rot_mahal2"] = float(d_deg @ np.linalg.solve(a.rot_cov_deg2, d_deg))
     return rec
 
 
@@ -99,17 +104,18 @@ def run_set(name: str, scene, gaps: list[int], options: TwoViewOptions) -> list[
     return out
 
 
-def coverage(records: list[dict], inflation: float = 1.0) -> dict:
-    """Coverage of the true errors by the reported sigmas (see the module doc)."""
-    rs = [r for r in records if r.get("raw_rot_sigma_deg") is not None]
+def coverage(records: list[dict], raw: bool = False) -> dict:
+    """Coverage of the true errors by the reported sigmas (see the module doc); ``raw``: by
+    the uncalibrated Gauss–Newton ones."""
+    rs = [r for r in records if r.get("rot_sigma_deg") is not None]
     if not rs:
         return {"n": 0}
+    pre = "raw_" if raw else ""
     err = np.array([r["rot_err_deg"] for r in rs])
-    sig = np.array([r["raw_rot_sigma_deg"] for r in rs]) * inflation
-    m2 = np.array([r["rot_mahal2_raw"] for r in rs]) / inflation**2
+    sig = np.array([r[f"{pre}rot_sigma_deg"] for r in rs])
+    m2 = np.array([r["rot_mahal2_raw" if raw else "rot_mahal2"] for r in rs])
     terr = np.array([r["trans_dir_err_deg"] for r in rs])
-    tsig = np.array([r["raw_trans_dir_sigma_deg"] for r in rs]) * inflation
-    tm2 = np.array([r["trans_mahal2_raw"] for r in rs]) / inflation**2
+    tsig = np.array([r[f"{pre}trans_dir_sigma_deg"] for r in rs])
     return {
         "n": len(rs),
         "rot_within_1sigma": float(np.mean(err <= sig)),
@@ -118,7 +124,6 @@ def coverage(records: list[dict], inflation: float = 1.0) -> dict:
         "rot_mahal_9973": float(np.mean(m2 <= CHI2_3[3])),
         "trans_within_1sigma": float(np.mean(terr <= tsig)),
         "trans_within_3sigma": float(np.mean(terr <= 3 * tsig)),
-        "trans_mahal_68": float(np.mean(tm2 <= CHI2_2[1])),
         "max_rot_err_deg": float(err.max()),
         "median_rot_err_over_sigma": float(np.median(err / sig)),
     }
@@ -167,11 +172,16 @@ def main(argv: list[str] | None = None) -> int:
             "uncertain": sum(r["status"] == "uncertain" for r in rs),
             "failed": sum(r["status"] == "failed" for r in rs),
             "coverage_ok": coverage(ok),
+            "coverage_ok_raw": coverage(ok, raw=True),
             "coverage_all_poses": coverage(rs),
         }
     ok = [r for r in records if r["status"] == "ok"]
     figures["all_ok"] = coverage(ok)
+    figures["all_ok_raw"] = coverage(ok, raw=True)
     figures["all_poses"] = coverage(records)
+    real = [r for r in ok if r["set"] in ("kitti", "temple")]
+    figures["real_ok"] = coverage(real)
+    figures["real_ok_max_rot_err_deg"] = max((r["rot_err_deg"] for r in real), default=None)
     if args.records is not None:
         args.records.write_text(json.dumps(records, indent=1))
     for name, f in figures["sets"].items():

@@ -232,6 +232,7 @@ def reconstruct(
             "method": tv.method,
             "estimator": tv.estimator,
             "max_error_px": tv.max_error_px,
+            "min_confidence": tv.min_confidence,
             "seed": tv.seed,
             "pairs": options.pairs_text,
             "step": options.step,

@@ -368,7 +368,10 @@ def estimate_two_view(
     inlier_ratio = num_inliers / n
     tri = angles[front]
     tri_q = {f"p{q}": float(np.percentile(tri, q)) for q in (10, 50, 90)}
-    assessment = assess_pose(cov, inlier_ratio, num_inliers, med_angle, float(h_ratio))
+    angle_deg = float(np.degrees(np.arccos(np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0))))
+    assessment = assess_pose(
+        cov, angle_deg, inlier_ratio, num_inliers, tri_q["p90"], float(h_ratio)
+    )
     status, reason = status_from(assessment, opt.min_confidence, opt.max_rot_sigma_deg)
     return TwoViewResult(
         status,

@@ -89,13 +89,13 @@ def test_confidence_rule():
     cov = relative_pose_covariance(
         R, t, x1 + rng.normal(0, n, x1.shape), x2 + rng.normal(0, n, x2.shape), F_PX
     )
-    good = assess_pose(cov, 0.9, 120, 5.0, 0.3)
+    good = assess_pose(cov, 5.5, 0.9, 120, 5.0, 0.3)
     assert isinstance(good, PoseAssessment)
     assert 0.0 <= good.confidence <= 1.0
     assert status_from(good, 0.5, 1.0)[0] == "ok"
     # an H explaining every match, or a tenth of the matches agreeing: not to be trusted
-    assert assess_pose(cov, 0.9, 120, 5.0, 1.0).confidence == 0.0
-    assert status_from(assess_pose(cov, 0.1, 12, 5.0, 0.3), 0.5, 1.0)[0] == "uncertain"
+    assert assess_pose(cov, 5.5, 0.9, 120, 5.0, 1.0).confidence == 0.0
+    assert status_from(assess_pose(cov, 5.5, 0.1, 12, 5.0, 0.3), 0.5, 1.0)[0] == "uncertain"
     assert status_from(None, 0.5, 1.0)[0] == "uncertain"
     # reported degrees are the covariance's radians
     assert good.rot_sigma_deg >= np.degrees(cov.rot_sigma_rad) * 0.999

@@ -58,7 +58,7 @@ def _evaluate(folder, pairs, methods=("refined", "opencv", "pycolmap"), first_oc
         for method in methods:
             if method in ("paper", "refined"):
                 r = estimate_two_view(p1, p2, cam, TwoViewOptions(method=method))
-                R, t = (r.R_cam2_from_cam1, r.t_cam2_from_cam1) if r.ok else (None, None)
+                R, t = (r.R_cam2_from_cam1, r.t_cam2_from_cam1) if r.has_pose else (None, None)
             elif method == "opencv":
                 n1, n2 = cam.normalized_from_pixels(p1), cam.normalized_from_pixels(p2)
                 ref = opencv_relative_pose(n1, n2, cam.fx)
