@@ -8,11 +8,13 @@ second one's distance to it, i.e. the model's origin, orientation and scale), so
 covariance is relative to the first frame and in the model's metric units. JᵀJ assumes
 1 px noise; it is scaled by σ² = SSR / (2·observations − parameters), the residual variance.
 
-Frames and perturbations: pycolmap's pose tangent space is ``[δ_R, δ_t]`` of
-``cam_from_world`` with ``R_true = Exp(δ_R) · R`` (δ_R on the camera's axes) and
-``t_true = t + δ_t``. The camera centre c = −Rᵀt in the world (the first camera's frame)
-moves by ``dc = −Rᵀ[t]× δ_R − Rᵀ δ_t``, which gives the 3×3 position covariance in the world
-frame; the rotation covariance stays on the camera's axes.
+Frames and perturbations: pycolmap's pose tangent space is ``[δ_q, δ_t]`` of
+``cam_from_world``, the rotation on Ceres' quaternion manifold (``q_true = [cos|δ_q|,
+sin|δ_q| δ_q/|δ_q|] ⊗ q``, so δ_q is half the rotation vector: ``R_true = Exp(δ_R) · R`` with
+δ_R = 2 δ_q on the camera's axes) and ``t_true = t + δ_t``. The camera centre c = −Rᵀt in
+the world (the first camera's frame) moves by ``dc = −Rᵀ[t]× δ_R − Rᵀ δ_t``, which gives
+the 3×3 position covariance in the world frame; the rotation covariance stays on the camera's
+axes.
 
 Not to be trusted: when the gauge cameras are nearly coincident (scale ill-defined), on
 segments with very few points, or where BA converged to a wrong model — the covariance is
@@ -157,7 +159,8 @@ def estimate_camera_covariances(
             c6 = full
         elif c6.shape != (6, 6):
             return ModelCovariance([], float(np.sqrt(sigma2)), gauge, f"pose covariance {c6.shape}")
-        c6 = sigma2 * 0.5 * (c6 + c6.T)
+        half = np.diag([2.0, 2.0, 2.0, 1.0, 1.0, 1.0])  # δ_R = 2 δ_q (module doc)
+        c6 = sigma2 * half @ (0.5 * (c6 + c6.T)) @ half
         cams.append(
             CameraCovariance(frame_of_image[i], centre_covariance(R, t, c6), c6[:3, :3] * deg2)
         )

@@ -122,7 +122,7 @@ def test_plain_photo_folder_with_camera_yaml(photo_folder):
         assert p["scale_source"] == "baseline_m" and p["rot_err_deg"] is None
         assert np.linalg.norm(p["t_cam2_from_cam1_m"]) == pytest.approx(0.6)
     human = run(folder, "--camera", camera, "--pairs", "all")
-    assert human.exit_code == 0 and "3 pairs ok, 0 failed" in human.stdout
+    assert human.exit_code == 0 and "3 pairs ok, 0 uncertain, 0 failed" in human.stdout
 
 
 @pytest.mark.data
