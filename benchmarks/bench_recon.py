@@ -118,7 +118,9 @@ def accuracy(seq, step: int, with_pipeline: bool, first_octave: int = -1) -> dic
             tic = time.perf_counter()
             r = estimate_two_view(p1, p2, cam, opt)
             dt = time.perf_counter() - tic
-            est[name] = (r.R_cam2_from_cam1, r.t_cam2_from_cam1, dt) if r.ok else (None, None, dt)
+            est[name] = (
+                (r.R_cam2_from_cam1, r.t_cam2_from_cam1, dt) if r.has_pose else (None, None, dt)
+            )
             if name == "ours_refined":
                 # a pair along the sequence: one new frame's SIFT, matching, geometry
                 pair_s.append(sift_s[i + 1] + t_match + dt)

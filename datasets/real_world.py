@@ -118,6 +118,12 @@ def real_world(
         )
     except ReconstructionError as exc:
         raise DatasetError(f"frames ({i}, {j}) do not reconstruct: {exc}") from exc
+    if result.status == "uncertain":
+        # a cloud from a pose that may be degrees wrong would put obstacles where none are
+        raise DatasetError(
+            f"frames ({i}, {j}): the pose is too uncertain to fly on ({result.reason}); "
+            "choose another pair"
+        )
     if not result.ok:
         raise DatasetError(f"frames ({i}, {j}) do not reconstruct: {result.reason}")
     X1 = result.points_in_cam1 * (baseline_m / np.linalg.norm(result.t_cam2_from_cam1))

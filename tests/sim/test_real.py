@@ -20,7 +20,10 @@ pytestmark = pytest.mark.data
 def test_middlebury_temple_is_avoided(dataset):
     # templeRing's cameras are 3 cm apart around a 15 cm temple: --baseline 2 m scales the
     # cloud up to a 10 m obstacle, which the straight line to the goal runs into.
-    world = real_world(dataset("middlebury_templeRing"), (0, 2), baseline_m=2.0)
+    # (0, 2), 15° apart, is 1.2° wrong with a calibrated σ of 0.9°: refused as uncertain
+    with pytest.raises(DatasetError, match="too uncertain"):
+        real_world(dataset("middlebury_templeRing"), (0, 2), baseline_m=2.0)
+    world = real_world(dataset("middlebury_templeRing"), (0, 1), baseline_m=2.0)
     assert world.info["points"] > 100
     straight = fly_world(world, LoopOptions(vision="oracle", controller="none")).summary()
     assert straight["collision"]
