@@ -6,7 +6,8 @@
 
 Sets: the shared KITTI chunk and templeRing (pairs (i, i+g) for gaps g = 1, 3, 5, and 8 on
 templeRing, the widest baselines), the built-in demo scene rendered with its textures, and the
-same scene rendered weakly textured (blurred and noisy: few, poor matches). For each pose
+same scene rendered weakly textured (blurred and noisy: few, poor matches) and untextured
+(flat grey faces). For each pose
 estimated: the true rotation error |δ| (geodesic angle) against the reported
 ``rot_sigma_deg`` (√trace of the calibrated covariance, the predicted RMS error angle), the
 Mahalanobis distance of δ under the 3×3 covariance (χ² with 3 degrees of freedom), and the same
@@ -129,11 +130,12 @@ def coverage(records: list[dict], raw: bool = False) -> dict:
     }
 
 
-def rendered_scene(folder: Path, weak: bool):
+def rendered_scene(folder: Path, name: str):
     from quadavoid.datasets.render import RenderOptions
 
-    world = datasets.load_world("demo")
-    opts = RenderOptions(noise_sigma=6.0, blur_sigma=3.0) if weak else None
+    # demo_flat: the same geometry with flat grey faces (no texture at all)
+    world = datasets.load_world("demo", textures=name != "demo_flat")
+    opts = RenderOptions(noise_sigma=6.0, blur_sigma=3.0) if name == "demo_weak" else None
     datasets.synthesize(world, folder, options=opts, seed=1)
     return datasets.load_scene(folder)
 
@@ -142,14 +144,20 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--records", type=Path, default=None)
-    ap.add_argument("--sets", default="kitti,temple,demo,demo_weak")
+    ap.add_argument("--sets", default="kitti,temple,demo,demo_weak,demo_flat")
+    ap.add_argument(
+        "--from-records", type=Path, default=None, help="recompute the figures of a --records file"
+    )
     args = ap.parse_args(argv)
     gaps = [1, 3] if args.quick else [1, 3, 5]
     options = TwoViewOptions()
     records: list[dict] = []
     sets = args.sets.split(",")
+    if args.from_records is not None:
+        records = json.loads(args.from_records.read_text())
+        sets = list(dict.fromkeys(r["set"] for r in records))
     with tempfile.TemporaryDirectory() as tmp:
-        for name in sets:
+        for name in sets if args.from_records is None else []:
             if name == "kitti":
                 scene = datasets.load_scene(DATA / "kitti_odometry_07_frames0000-0059")
                 g = gaps
@@ -157,7 +165,7 @@ def main(argv: list[str] | None = None) -> int:
                 scene = datasets.load_scene(DATA / "middlebury_templeRing")
                 g = gaps if args.quick else [*gaps, 8]
             else:
-                scene = rendered_scene(Path(tmp) / name, weak=name == "demo_weak")
+                scene = rendered_scene(Path(tmp) / name, name)
                 g = gaps
             recs = run_set(name, scene, g, options)
             records.extend(recs)
@@ -182,6 +190,24 @@ def main(argv: list[str] | None = None) -> int:
     real = [r for r in ok if r["set"] in ("kitti", "temple")]
     figures["real_ok"] = coverage(real)
     figures["real_ok_max_rot_err_deg"] = max((r["rot_err_deg"] for r in real), default=None)
+    # The trade-off of min_confidence (max_rot_sigma_deg at its default) on the real sets.
+    sweep = {}
+    for m in (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8):
+        chosen = [
+            r
+            for r in records
+            if r.get("confidence") is not None
+            and r["confidence"] >= m
+            and r["rot_sigma_deg"] <= options.max_rot_sigma_deg
+        ]
+        real = [r for r in chosen if r["set"] in ("kitti", "temple")]
+        sweep[str(m)] = {
+            "ok_real": len(real),
+            "ok_all": len(chosen),
+            "max_rot_err_deg_real": max((r["rot_err_deg"] for r in real), default=None),
+            "max_rot_err_deg_all": max((r["rot_err_deg"] for r in chosen), default=None),
+        }
+    figures["min_confidence_sweep"] = sweep
     if args.records is not None:
         args.records.write_text(json.dumps(records, indent=1))
     for name, f in figures["sets"].items():
