@@ -85,7 +85,7 @@ def test_noise_free_pose_has_no_spread_and_a_degenerate_one_none():
 def test_confidence_rule():
     rng = np.random.default_rng(0)
     R, t, x1, x2 = _scene(rng)
-    n = 1.0 / F_PX
+    n = 0.3 / F_PX  # 0.3 px: a precise pose (calibrated σ_R ≈ 0.17°)
     cov = relative_pose_covariance(
         R, t, x1 + rng.normal(0, n, x1.shape), x2 + rng.normal(0, n, x2.shape), F_PX
     )
