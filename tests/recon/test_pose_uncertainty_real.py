@@ -34,14 +34,14 @@ def test_sigmas_cover_the_true_rotation_errors_and_ok_is_never_far_off(dataset):
     temple = [(i, i + g) for g in (1, 3, 5) for i in range(0, 47 - g, 2)]  # 66 pairs
     rows = _errors(dataset(KITTI), kitti) + _errors(dataset(TEMPLE), temple)
     ok = [(e, s) for status, e, s in rows if status == "ok"]
-    assert len(ok) >= 35  # measured 52: every KITTI pair and templeRing's narrow ones
+    assert len(ok) >= 35  # measured 44: the KITTI pairs and templeRing's narrow ones
     err, sig = np.array(ok).T
     within1, within3 = np.mean(err <= sig), np.mean(err <= 3 * sig)
     # σ = √trace is the predicted RMS error angle: ~61–68 % within 1σ, ~100 % within 3σ
-    assert 0.5 <= within1 <= 0.85, within1
-    assert within3 >= 0.9, within3
+    assert 0.5 <= within1 <= 0.85, within1  # measured 0.77
+    assert within3 >= 0.9, within3  # measured 1.0
     # the bar: nothing reported ok is more than 5° wrong (wide templeRing pairs are 10–50°
     # wrong when they go wrong; those must come out uncertain)
-    assert err.max() < 5.0, err.max()
+    assert err.max() < 5.0, err.max()  # measured 0.49°
     uncertain = [e for status, e, _ in rows if status == "uncertain"]
-    assert max(uncertain) > 5.0  # the rule has something to catch in this set
+    assert max(uncertain) > 5.0  # the rule has something to catch here (measured 48°)
