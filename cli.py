@@ -512,7 +512,8 @@ def reconstruct(
         print_json(report.to_dict())
     else:
         rows = [
-            [f"{p['i']}-{p['j']}", Text(p["status"], "" if p["status"] == "ok" else "red"),
+            [f"{p['i']}-{p['j']}",
+             Text(p["status"], {"ok": "", "uncertain": "yellow"}.get(p["status"], "red")),
              p["num_matches"], p["num_inliers"], p["num_points"], fmt(p["reproj_rms_px"], ".3f"),
              fmt(p["confidence"], ".2f"), fmt(p["rot_sigma_deg"], ".3f"),
              fmt(p["rot_err_deg"], ".3f"), fmt(p["trans_dir_sigma_deg"], ".2f"),
