@@ -22,8 +22,9 @@ def _errors(folder, pairs):
     out = []
     for p in rep.pairs:
         r = p.result
-        if r.has_pose:
-            out.append((r.status, p.rot_err_deg, r.assessment.rot_sigma_deg))
+        if r.has_pose:  # an uncertain pose may have no covariance (rank-deficient Jacobian)
+            sigma = None if r.assessment is None else r.assessment.rot_sigma_deg
+            out.append((r.status, p.rot_err_deg, sigma))
     return out
 
 
