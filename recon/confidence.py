@@ -146,7 +146,7 @@ def status_from(
 ) -> tuple[str, str]:
     """(status, reason) of an estimated pose: ``ok`` or ``uncertain`` (see the module doc)."""
     if assessment is None:
-        return "uncertain", "no covariance: the pose's Jacobian is rank-deficient"
+        return "uncertain", "no covariance: fewer than 6 inliers left, or a rank-deficient Jacobian"
     if assessment.confidence < min_confidence:
         worst = min(assessment.factors, key=assessment.factors.get)
         return (
