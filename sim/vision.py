@@ -324,6 +324,10 @@ class RenderVisionOptions:
     # Compare each frame's points with the renderer's true depth (VisionFrame.depth_rel_error):
     # a diagnostic for benchmarks and tests; the vehicle never sees it.
     measure_depth: bool = False
+    # A pose whose status is "uncertain" (recon.confidence) gives no points: its depths would
+    # carry its rotation error into the obstacle zone. False keeps them (the behaviour before
+    # poses carried a confidence), for comparison.
+    drop_uncertain: bool = True
 
     def __post_init__(self) -> None:
         checks.one_of(self, "correspondences", CORRESPONDENCES)
@@ -333,6 +337,7 @@ class RenderVisionOptions:
         checks.positive(self, "min_baseline_m")
         checks.positive(self, "max_range_m")
         checks.boolean(self, "measure_depth")
+        checks.boolean(self, "drop_uncertain")
         checks.boolean(self, "check_rotation")
         checks.integer(self, "refine_max_points", minimum=0)
         from quadavoid.recon.twoview import METHODS
@@ -441,6 +446,7 @@ class RenderVision:
         )
         self.min_baseline_m = o.min_baseline_m
         self.max_range_m = o.max_range_m
+        self.drop_uncertain = o.drop_uncertain
         # (correspondence state, true depth or None, attitude, position) per remembered frame
         self._history: list[tuple[Any, np.ndarray | None, np.ndarray, np.ndarray]] = []
 
@@ -476,8 +482,8 @@ class RenderVision:
             return frame(reason=str(exc))
         lap("two_view")
         _merge(lap, result.time_s, result.cpu_s, replace="two_view")
-        if not result.ok:
-            return frame(reason=result.reason)
+        if not (result.ok or (result.has_pose and not self.drop_uncertain)):
+            return frame(reason=f"uncertain: {result.reason}" if result.has_pose else result.reason)
         # E gives t up to scale: the odometry's baseline makes it metric.
         X1 = result.points_in_cam1 * (baseline / np.linalg.norm(result.t_cam2_from_cam1))
         near = np.linalg.norm(X1, axis=1) <= self.max_range_m
