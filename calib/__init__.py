@@ -27,6 +27,13 @@ from quadavoid.calib.camera import (
     read_middlebury_par,
     write_camera_yaml,
 )
+from quadavoid.calib.camera_files import (
+    CAMERA_FORMATS,
+    read_camera,
+    read_colmap_cameras,
+    read_ros_camera_info,
+    write_camera,
+)
 from quadavoid.calib.chessboard import Board, find_corners
 from quadavoid.calib.images import (
     IMAGE_SUFFIXES,
@@ -38,6 +45,7 @@ from quadavoid.calib.images import (
 from quadavoid.calib.synthetic import DEMO_CAMERA, SyntheticViews, render_view, synthetic_views
 
 __all__ = [
+    "CAMERA_FORMATS",
     "DEMO_CAMERA",
     "IMAGE_SUFFIXES",
     "MIN_VIEWS",
@@ -57,14 +65,18 @@ __all__ = [
     "find_corners",
     "images_in",
     "is_image_file",
+    "read_camera",
     "read_camera_yaml",
+    "read_colmap_cameras",
     "read_euroc_sensor",
     "read_image",
     "read_middlebury_par",
+    "read_ros_camera_info",
     "read_views",
     "render_view",
     "save_calibration",
     "save_camera",
     "synthetic_views",
+    "write_camera",
     "write_camera_yaml",
 ]

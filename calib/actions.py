@@ -19,6 +19,7 @@ from quadavoid.calib.calibrate import (
     save_calibration,
 )
 from quadavoid.calib.camera import Camera
+from quadavoid.calib.camera_files import CAMERA_FORMATS
 from quadavoid.calib.chessboard import Board
 from quadavoid.calib.synthetic import synthetic_views
 from quadavoid.errors import InputError, OptionsError
@@ -35,11 +36,12 @@ class CalibrateOptions:
     demo: bool = False  # calibrate the built-in synthetic views instead (known ground truth)
     board: tuple[int, int] = (9, 6)  # inner corners (cols, rows), OpenCV's patternSize
     square_m: float = 0.025  # side of one square, metres (sets the extrinsics' unit only)
-    out: Path = Path("camera.yaml")  # camera model to write (OpenCV YAML)
+    out: Path = Path("camera.yaml")  # camera model to write, in ``format``
     fix_aspect: bool = False  # force fx = fy
     max_view_error_px: float | None = None  # drop views whose RMS exceeds this, recalibrate
     skip_bad: bool = False  # leave out unreadable images (one warning each) instead of failing
     force: bool = False  # replace an existing ``out``
+    format: str = "opencv"  # camera file format: opencv (YAML/XML/JSON by suffix), colmap, ros
 
     def __post_init__(self) -> None:
         if not isinstance(self.images, tuple) or not all(
@@ -58,6 +60,10 @@ class CalibrateOptions:
             if exc.field == "square":
                 raise OptionsError("square_m", str(exc)[len("square ") :]) from None
             raise OptionsError("board", str(exc)) from None
+        if self.format not in CAMERA_FORMATS:
+            raise OptionsError(
+                "format", f"must be one of {', '.join(CAMERA_FORMATS)}, got {self.format!r}"
+            )
         if not isinstance(self.out, Path):
             raise OptionsError("out", f"must be a Path, got {self.out!r}")
         # the threshold's own checks, under this class's field name
@@ -126,5 +132,5 @@ def calibrate(options: CalibrateOptions, progress: ProgressFn | None = None) -> 
     result = calibrate_camera(
         views, calib_options, on_view=Stage(progress, "finding corners", len(views))
     )
-    save_calibration(options.out, result, force=options.force)
+    save_calibration(options.out, result, force=options.force, format=options.format)
     return CalibrateReport(result, options.out, truth, tuple(warnings))

@@ -18,7 +18,8 @@ import cv2
 import numpy as np
 
 from quadavoid import checks
-from quadavoid.calib.camera import CalibrationError, Camera, write_camera_yaml
+from quadavoid.calib.camera import CalibrationError, Camera
+from quadavoid.calib.camera_files import write_camera
 from quadavoid.calib.chessboard import Board, find_corners
 from quadavoid.calib.images import IMAGE_SUFFIXES, ImageError, images_in, read_image
 from quadavoid.errors import OptionsError
@@ -314,20 +315,26 @@ def _view_rms_free_pose(obj: np.ndarray, img: np.ndarray, camera: Camera) -> flo
 # ------------------------------------------------------------------------------------------
 
 
-def save_camera(path: str | os.PathLike[str], camera: Camera, *, force: bool) -> Path:
-    """Write a bare camera model as OpenCV YAML, atomically, never clobbering without ``force``."""
-    return write_with_atomic(path, lambda tmp: write_camera_yaml(tmp, camera), force=force)
+def save_camera(
+    path: str | os.PathLike[str], camera: Camera, *, force: bool, format: str = "opencv"
+) -> Path:
+    """Write a bare camera model (OpenCV YAML, or ``format`` of ``CAMERA_FORMATS``), atomically,
+    never clobbering without ``force``."""
+    return write_with_atomic(path, lambda tmp: write_camera(tmp, camera, format), force=force)
 
 
 def save_calibration(
-    path: str | os.PathLike[str], result: CalibrationResult, *, force: bool
+    path: str | os.PathLike[str], result: CalibrationResult, *, force: bool, format: str = "opencv"
 ) -> Path:
     """Write a calibration as OpenCV YAML in the layout of OpenCV's calibration sample.
 
     Besides the camera it records ``avg_reprojection_error``, per-view errors and names (used
     views, in order), the rejected views, the board and the flags, and the board poses as
-    ``extrinsic_parameters`` rows (rvec, tvec) like OpenCV's sample.
+    ``extrinsic_parameters`` rows (rvec, tvec) like OpenCV's sample. A COLMAP or ROS
+    ``format`` holds the camera alone (those formats have no place for the rest).
     """
+    if format != "opencv":
+        return save_camera(path, result.camera, force=force, format=format)
     used = [v for v in result.views if v.used]
     extra: dict[str, Any] = {
         "calibration_time": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
@@ -345,5 +352,5 @@ def save_calibration(
     if result.views_rejected:
         extra["rejected_views"] = result.views_rejected
     return write_with_atomic(
-        path, lambda tmp: write_camera_yaml(tmp, result.camera, extra), force=force
+        path, lambda tmp: write_camera(tmp, result.camera, "opencv", extra), force=force
     )

@@ -210,11 +210,15 @@ def _as_points2(pixels: np.ndarray) -> np.ndarray:
 def write_camera_yaml(
     path: str | os.PathLike[str], camera: Camera, extra: dict[str, Any] | None = None
 ) -> None:
-    """Write ``camera`` (and ``extra`` scalars, arrays or string lists) as OpenCV YAML at ``path``.
+    """Write ``camera`` (and ``extra`` scalars, arrays or string lists) as OpenCV FileStorage at
+    ``path``: XML for a ``.xml`` suffix, JSON for ``.json``, YAML otherwise.
 
     This writes in place; use :func:`quadavoid.calib.save_camera` for an atomic, no-clobber write.
     """
-    fs = cv2.FileStorage(os.fspath(path), cv2.FILE_STORAGE_WRITE | cv2.FILE_STORAGE_FORMAT_YAML)
+    kind = {".xml": cv2.FILE_STORAGE_FORMAT_XML, ".json": cv2.FILE_STORAGE_FORMAT_JSON}.get(
+        Path(path).suffix.lower(), cv2.FILE_STORAGE_FORMAT_YAML
+    )
+    fs = cv2.FileStorage(os.fspath(path), cv2.FILE_STORAGE_WRITE | kind)
     if not fs.isOpened():
         raise CalibrationError(f"cannot write {path}")
     try:

@@ -27,7 +27,7 @@ from quadavoid.calib import (
     camera_from_kitti_calib,
     images_in,
     is_image_file,
-    read_camera_yaml,
+    read_camera,
     read_euroc_sensor,
     read_middlebury_par,
 )
@@ -296,7 +296,7 @@ def read_folder(root: Path, camera: Camera | None = None) -> Scene:
 
 def _read_camera(path: Path) -> Camera:
     try:
-        return read_camera_yaml(path)
+        return read_camera(path)
     except CalibrationError as exc:
         raise DatasetError(str(exc)) from exc
 
@@ -428,7 +428,8 @@ def load_scene(
     Args:
         path: the dataset's folder.
         format: one of ``READERS`` to force a reader.
-        camera: a Camera or a camera YAML path that replaces the dataset's own calibration
+        camera: a Camera or a camera file (any format ``quadavoid.calib.read_camera`` reads)
+            that replaces the dataset's own calibration
             (required for a plain image folder without ``camera.yaml``).
     Raises:
         DatasetError: missing or empty folder, unknown layout, unreadable calibration, pose
