@@ -68,7 +68,12 @@ def _root(
 json_opt = functools.partial(Opt, False, "--json", help="Print one JSON object on stdout.")
 force_opt = functools.partial(Opt, False, "--force", help="Overwrite existing outputs.")
 format_opt = functools.partial(Opt, None, "--format", help="Reader: kitti, middlebury, vgg, euroc…")
-camera_opt = functools.partial(Opt, None, "--camera", help="Camera YAML replacing the dataset's.")
+camera_opt = functools.partial(
+    Opt,
+    None,
+    "--camera",
+    help="Camera file (OpenCV, COLMAP cameras.txt, ROS) replacing the dataset's.",
+)
 
 
 def progress(json_out: bool) -> term.ProgressView:
@@ -83,14 +88,18 @@ def wrote(outputs: dict[str, str]) -> None:
 @app.command(
     epilog="Examples:\n\n  quadavoid calibrate photos/ --board 9x6 --square 0.025 --out camera.yaml"
     "\n\n  quadavoid calibrate 'photos/left*.jpg' --fix-aspect --max-view-error 1.0 --json\n\n"
-    "  quadavoid calibrate --demo --out demo_camera.yaml   (built-in synthetic views)",
+    "  quadavoid calibrate --demo --out demo_camera.yaml   (built-in synthetic views)\n\n"
+    "  quadavoid calibrate photos/ --format colmap --out sparse/cameras.txt",
 )
 @cli_errors({"square_m": "--square", "max_view_error_px": "--max-view-error", "images": "IMAGES"})
 def calibrate(
     images: list[str] = Arg(None, help="Image files, folders or glob patterns.", show_default=0),
     board: str = Opt("9x6", help="Inner corners as COLSxROWS."),
     square: float = Opt(0.025, help="Square side, m (sets the extrinsics' unit)."),
-    out: Path = Opt(Path("camera.yaml"), "--out", "-o", help="Camera file (OpenCV YAML)."),
+    out: Path = Opt(Path("camera.yaml"), "--out", "-o", help="Camera file to write."),
+    format: str = Opt(
+        "opencv", help="opencv (YAML/XML/JSON by suffix), colmap (cameras.txt), ros."
+    ),
     fix_aspect: bool = Opt(False, "--fix-aspect", help="Force fx = fy."),
     max_view_error: float = Opt(None, help="Drop views above this RMS (px) and recalibrate."),
     skip_bad: bool = Opt(False, "--skip-bad", help="Skip unreadable images, a warning each."),
@@ -104,7 +113,7 @@ def calibrate(
 
     options = CalibrateOptions(
         tuple(Path(p) for p in images or ()), demo, term.parse_board(board, "--board"), square, out,
-        fix_aspect, max_view_error, skip_bad, force,
+        fix_aspect, max_view_error, skip_bad, force, format,
     )  # fmt: skip
     with progress(json_out) as view:
         report = action(options, view)
