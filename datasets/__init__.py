@@ -24,6 +24,7 @@ from quadavoid.datasets.registry import (
 from quadavoid.datasets.render import Renderer, Rendering, RenderOptions, points_from_depth
 from quadavoid.datasets.scene import DatasetError, Frame, ImuSamples, Scene
 from quadavoid.datasets.synth import path_poses, synthesize
+from quadavoid.datasets.video import VideoFrames, read_video
 from quadavoid.datasets.world import (
     CameraPath,
     Obstacle,
@@ -54,6 +55,7 @@ __all__ = [
     "Scene",
     "SurfacePoints",
     "SyntheticWorld",
+    "VideoFrames",
     "World",
     "builtin_scenes",
     "decompose_projection",
@@ -65,6 +67,7 @@ __all__ = [
     "load_world",
     "path_poses",
     "points_from_depth",
+    "read_video",
     "real_world",
     "synthesize",
     "verify_scene",

@@ -14,6 +14,7 @@ from quadavoid.datasets import layout, registry
 from quadavoid.datasets.readers import READERS, load_scene
 from quadavoid.datasets.render import RenderOptions
 from quadavoid.datasets.synth import synthesize
+from quadavoid.datasets.video import VideoFrames
 from quadavoid.datasets.world import builtin_scenes, load_world
 from quadavoid.errors import OptionsError
 from quadavoid.fileio import check_writable
@@ -35,6 +36,11 @@ def _scene_reader(obj: Any) -> None:
             "format", f"names an unknown format {obj.format!r}; known formats: {', '.join(READERS)}"
         )
     _paths(obj, "camera", optional=("camera",))
+
+
+def _video(obj: Any) -> None:
+    if obj.video is not None and not isinstance(obj.video, VideoFrames):
+        raise OptionsError("video", f"must be VideoFrames or None, got {obj.video!r}")
 
 
 # ------------------------------------------------------------------------------------------
@@ -122,16 +128,18 @@ def fetch(options: FetchOptions, progress: ProgressFn | None = None) -> FetchRep
 
 @dataclass(frozen=True)
 class ImportOptions:
-    source: Path  # a dataset folder in any known layout
+    source: Path  # a dataset folder in any known layout, or a video file (with camera)
     out: Path  # folder to write the normalized scene to
     format: str | None = None  # force a reader (one of READERS) instead of detecting it
-    camera: Path | None = None  # camera YAML replacing (or supplying) the calibration
+    camera: Path | None = None  # camera file replacing (or supplying) the calibration
     force: bool = False  # replace an existing ``out``
+    video: VideoFrames | None = None  # a video source: which frames (None: all)
 
     def __post_init__(self) -> None:
         _paths(self, "source", "out")
         _scene_reader(self)
         checks.boolean(self, "force")
+        _video(self)
 
 
 @dataclass(frozen=True)
@@ -157,7 +165,7 @@ def import_scene(options: ImportOptions, progress: ProgressFn | None = None) -> 
     Progress stage: "importing frames" (one per frame).
     """
     check_writable(options.out, force=options.force)  # before reading anything
-    scene = load_scene(options.source, options.format, options.camera)
+    scene = load_scene(options.source, options.format, options.camera, options.video)
     layout.import_scene(
         scene,
         options.out,

@@ -9,6 +9,7 @@
   timestamps become seconds; ``T_BS`` (camera-to-body) is kept as ``T_body_from_cam``.
 * ``folder``: images + ``--camera camera.yaml``.
 * ``quadavoid``: ``scene.json``, ``images/``, ``camera.yaml``: the project's own layout.
+* ``video``: a video file + ``--camera`` (``quadavoid.datasets.video``).
 """
 
 from __future__ import annotations
@@ -38,7 +39,9 @@ from quadavoid.datasets.scene import (
     Scene,
     image_size,
 )
+from quadavoid.datasets.video import VideoFrames, read_video
 from quadavoid.datasets.world import Obstacle
+from quadavoid.errors import OptionsError
 from quadavoid.frames import invert_pose, pose_matrix
 
 SCENE_FORMAT_VERSION = 1
@@ -422,29 +425,37 @@ def load_scene(
     path: str | os.PathLike[str],
     format: str | None = None,
     camera: Camera | str | os.PathLike[str] | None = None,
+    video: VideoFrames | None = None,
 ) -> Scene:
     """Read the scene at ``path``, auto-detecting its layout unless ``format`` names one.
 
     Args:
-        path: the dataset's folder.
+        path: the dataset's folder, or a video file.
         format: one of ``READERS`` to force a reader.
         camera: a Camera or a camera file (any format ``quadavoid.calib.read_camera`` reads)
             that replaces the dataset's own calibration
             (required for a plain image folder without ``camera.yaml``).
+        video: which frames of a video file (``path`` a file OpenCV's FFmpeg backend reads)
+            make the scene; None: all of them. Refused for a folder.
     Raises:
-        DatasetError: missing or empty folder, unknown layout, unreadable calibration, pose
-            files of the wrong length or with non-finite values, mismatched image sizes.
+        DatasetError: missing or empty folder, unknown layout, unreadable video, unreadable
+            calibration, pose files of the wrong length or with non-finite values, mismatched
+            image sizes.
     """
     root = Path(path)
     if not root.exists():
         raise DatasetError(f"scene folder not found: {root}")
+    cam = _read_camera(Path(camera)) if isinstance(camera, str | os.PathLike) else camera
     if not root.is_dir():
-        raise DatasetError(f"{root} is not a folder")
+        if format not in (None, "video"):
+            raise DatasetError(f"{root} is not a folder (format {format} reads folders)")
+        return read_video(root, cam, video)
+    if video is not None and not video.is_default:
+        raise OptionsError("video", f"selects frames of a video file; {root} is a folder")
     if not any(root.iterdir()):
         raise DatasetError(f"scene folder {root} is empty")
     if format is None:
         format = detect_format(root)
     if format not in READERS:
         raise DatasetError(f"unknown format {format!r}; known formats: {', '.join(READERS)}")
-    cam = _read_camera(Path(camera)) if isinstance(camera, str | os.PathLike) else camera
     return READERS[format](root, cam)

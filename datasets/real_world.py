@@ -78,7 +78,8 @@ def real_world(
     baseline_m: float | None = None,
     goal_distance_m: float = 20.0,
     goal: tuple[float, float, float] | None = None,
-    camera: Camera | None = None,
+    camera: Camera | str | os.PathLike[str] | None = None,
+    video: Any = None,
 ) -> CloudWorld:
     """Reconstruct frames (I, J) of a real scene into a :class:`CloudWorld` to fly through.
 
@@ -88,7 +89,9 @@ def real_world(
         baseline_m: metres between the two cameras; None takes it from metric ground truth.
         goal_distance_m: the goal lies this far ahead along camera I's optical axis ...
         goal: ... unless given, (x, y, z) in the base frame (camera I is at (0, 0, 3)).
-        camera: overrides the scene's camera.
+        camera: overrides the scene's camera (a Camera or a camera file).
+        video: a video scene's frame choice (``datasets.video.VideoFrames``); frames (I, J)
+            count the chosen frames.
     Raises:
         OptionsError: a malformed argument (the field is named).
         DatasetError: the scene cannot serve (frames out of range, no metric poses, the pair
@@ -99,7 +102,7 @@ def real_world(
 
     check_real_inputs(frames, baseline_m, goal_distance_m, goal)
     i, j = int(frames[0]), int(frames[1])
-    scene = load_scene(path, camera=camera)
+    scene = load_scene(path, camera=camera, video=video)
     n = len(scene)
     if not (i < n and j < n):
         raise DatasetError(f"frames ({i}, {j}): the scene has frames 0..{n - 1}")

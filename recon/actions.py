@@ -29,8 +29,8 @@ CHECKS = ("pycolmap",)  # reference libraries the results can be cross-checked a
 class ReconstructOptions:
     """What to reconstruct, how, and where the outputs go."""
 
-    scene: Path  # a dataset folder in any layout load_scene reads, or a folder of images
-    camera: Path | None = None  # camera YAML replacing (or supplying) the scene's calibration
+    scene: Path  # a dataset folder in any layout load_scene reads, a folder of images, a video
+    camera: Path | None = None  # camera file replacing (or supplying) the scene's calibration
     # Frame pairs (i, j), 0-based with i < j; None: each chosen frame with the next one.
     pairs: tuple[tuple[int, int], ...] | None = None
     all_pairs: bool = False  # with pairs None: every pair of the chosen frames instead
@@ -51,6 +51,7 @@ class ReconstructOptions:
     # (recon.sfm: tracks, registration, N-view triangulation, bundle adjustment).
     mode: str = "pairs"
     overlap: int = 5  # sequence: match each frame with its next `overlap` frames
+    video: Any = None  # a video scene: datasets.VideoFrames (start, end, every); None: all
 
     def __post_init__(self) -> None:
         for name in ("scene", "camera", "out_dir", "rerun_path"):
@@ -82,6 +83,11 @@ class ReconstructOptions:
         checks.boolean(self, "force")
         checks.one_of(self, "mode", ("pairs", "sequence"))
         checks.integer(self, "overlap", minimum=1)
+        if self.video is not None:
+            from quadavoid.datasets.video import VideoFrames
+
+            if not isinstance(self.video, VideoFrames):
+                raise OptionsError("video", f"must be VideoFrames or None, got {self.video!r}")
         if self.mode == "sequence" and (self.pairs is not None or self.all_pairs):
             raise OptionsError("pairs", "apply to the pairs mode only (sequence uses every frame)")
         if self.mode == "sequence" and self.step != 1:
@@ -191,7 +197,7 @@ def reconstruct(
         from quadavoid.deps import import_pycolmap
 
         import_pycolmap(min_log_level=0 if options.verbose else 2)
-    scene = load_scene(options.scene, camera=options.camera)
+    scene = load_scene(options.scene, camera=options.camera, video=options.video)
     pairs = frame_pairs(len(scene), options.pairs, options.step, options.all_pairs)
     poses = scene.poses
     attitude = None if options.attitude_deg is None else np.radians(options.attitude_deg)
@@ -291,7 +297,7 @@ def reconstruct_model(options: ReconstructOptions, progress: ProgressFn | None =
     from quadavoid.datasets import load_scene
     from quadavoid.recon.sfm import SequenceOptions, reconstruct_sequence_model
 
-    scene = load_scene(options.scene, camera=options.camera)
+    scene = load_scene(options.scene, camera=options.camera, video=options.video)
     attitude = None
     if options.attitude_deg is not None:
         attitude = tuple(float(a) for a in np.radians(options.attitude_deg))

@@ -69,6 +69,8 @@ class FlyOptions:
     plot: bool = False  # also trajectory.png, our Fig. 10 (needs out)
     rerun: Path | None = None  # also a rerun recording (.rrd) here (needs out)
     force: bool = False  # replace existing outputs
+    camera: Path | None = None  # real scenes: a camera file replacing (or supplying) the scene's
+    video: Any = None  # a video scene: datasets.VideoFrames (start, end, every); None: all
 
     def __post_init__(self) -> None:
         if not str(self.scene):
@@ -83,6 +85,13 @@ class FlyOptions:
         for name in ("cruise_speed", "camera_rate_hz", "timeout_s"):
             _positive(name, getattr(self, name))
         check_real_inputs(self.frames, self.baseline_m, self.goal_distance_m, self.goal)
+        if self.camera is not None and not isinstance(self.camera, Path):
+            raise OptionsError("camera", f"must be a Path, got {self.camera!r}")
+        if self.video is not None:
+            from quadavoid.datasets.video import VideoFrames
+
+            if not isinstance(self.video, VideoFrames):
+                raise OptionsError("video", f"must be VideoFrames or None, got {self.video!r}")
         if self.out is None:
             for name in ("plot", "rerun"):
                 if getattr(self, name):
@@ -90,8 +99,9 @@ class FlyOptions:
 
     @property
     def real_scene(self) -> bool:
-        """Whether ``scene`` is a folder of real frames (else a synthetic scene)."""
-        return Path(self.scene).is_dir()
+        """Whether ``scene`` is a folder of real frames or a video (else a synthetic scene)."""
+        p = Path(self.scene)
+        return p.is_dir() or (p.is_file() and p.suffix.lower() != ".toml")
 
     @property
     def vision_mode(self) -> str:
@@ -143,11 +153,13 @@ def fly_world_of(options: FlyOptions, progress: Progress | None = None) -> World
             baseline_m=options.baseline_m,
             goal_distance_m=options.goal_distance_m,
             goal=options.goal,
+            camera=options.camera,
+            video=options.video,
         )
         if progress is not None:
             progress("reconstructing", 1, 1)
         return world
-    for name in ("goal", "baseline_m"):
+    for name in ("goal", "baseline_m", "camera", "video"):
         if getattr(options, name) is not None:
             raise OptionsError(
                 name, "applies to a real scene folder only (a synthetic scene's is in its file)"

@@ -149,7 +149,9 @@ def test_camera_file_that_is_not_opencv_yaml_is_a_dataset_error(tmp_path):
     cv2.imwrite(str(folder / "a.png"), np.zeros((48, 64), np.uint8))
     bad = tmp_path / "camera.yaml"
     bad.write_text("just some notes\n")
-    with pytest.raises(DatasetError, match=r"camera\.yaml is not an OpenCV YAML/XML camera file"):
+    with pytest.raises(
+        DatasetError, match=r"camera\.yaml is not a camera file \(OpenCV YAML/XML/JSON"
+    ):
         load_scene(folder, camera=bad)
 
 
