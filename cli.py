@@ -75,6 +75,18 @@ camera_opt = functools.partial(
     help="Camera file (OpenCV, COLMAP cameras.txt, ROS) replacing the dataset's.",
 )
 
+start_opt = functools.partial(Opt, 0, "--start", help="Video scene: first frame number.")
+end_opt = functools.partial(Opt, None, "--end", help="Video scene: stop before this frame.")
+every_opt = functools.partial(Opt, 1, "--every", help="Video scene: keep one frame in N.")
+
+
+def video_frames(start: int, end: int | None, every: int) -> Any:
+    """The frame choice of a video scene (None: every frame)."""
+    from quadavoid.datasets.video import VideoFrames
+
+    chosen = VideoFrames(start, end, every)
+    return None if chosen.is_default else chosen
+
 
 def progress(json_out: bool) -> term.ProgressView:
     return term.ProgressView(enabled=not (json_out or settings.quiet))
@@ -183,14 +195,18 @@ def dataset_fetch(
 @dataset_app.command(
     "import",
     epilog="Examples:\n\n  quadavoid dataset import ../shared/datasets/middlebury_templeRing"
-    " --out temple\n\n  quadavoid dataset import photos/ --camera camera.yaml --out corridor",
+    " --out temple\n\n  quadavoid dataset import photos/ --camera camera.yaml --out corridor\n\n"
+    "  quadavoid dataset import flight.mp4 --camera camera.yaml --every 5 --out flight",
 )
 @cli_errors({"source": "SOURCE"})
 def dataset_import(
-    source: Path = Arg(..., help="A dataset folder in any known layout."),
+    source: Path = Arg(..., help="A dataset folder in any known layout, or a video file."),
     out: Path = Opt(..., "--out", "-o", help="Folder to write the normalized scene."),
     format: str = format_opt(),
     camera: Path = camera_opt(),
+    start: int = start_opt(),
+    end: int = end_opt(),
+    every: int = every_opt(),
     json_out: bool = json_opt(),
     force: bool = force_opt(),
 ) -> None:
@@ -198,7 +214,8 @@ def dataset_import(
     from quadavoid.datasets.actions import ImportOptions, import_scene
 
     with progress(json_out) as view:
-        report = import_scene(ImportOptions(source, out, format, camera, force), view)
+        video = video_frames(start, end, every)
+        report = import_scene(ImportOptions(source, out, format, camera, force, video), view)
     if json_out:
         return print_json(report.to_dict())
     console.print(f"wrote {out}: {report.frames} frames from {report.source_format} ({source})")
@@ -286,7 +303,11 @@ def dataset_verify(
 )  # fmt: skip
 def fly(
     out: Path = Opt(Path("flight"), "--out", "-o", help="Folder for flight.json and the rest."),
-    scene: str = Opt("demo", help="Built-in scene, a .toml scene file or a folder of frames."),
+    scene: str = Opt("demo", help="Built-in scene, .toml scene file, frames folder or video."),
+    camera: Path = camera_opt(),
+    start: int = start_opt(),
+    end: int = end_opt(),
+    every: int = every_opt(),
     vision: str = Opt(None, help="render, points or oracle (default render; real: points)."),
     controller: str = Opt("fuzzy", help="fuzzy (the paper's), none or potential."),
     plot: bool = Opt(False, "--plot", help="Also trajectory.png: our Fig. 10."),
@@ -312,7 +333,8 @@ def fly(
     options = FlyOptions(
         scene, out, vision, controller, Wind.from_kind(wind, wind_speed, seed), seed,
         cruise_speed, camera_rate, timeout, term.parse_pair(frames, "--frames"), baseline,
-        goal_distance, term.parse_floats(goal, "--goal"), plot, rerun, force,
+        goal_distance, term.parse_floats(goal, "--goal"), plot, rerun, force, camera,
+        video_frames(start, end, every),
     )  # fmt: skip
     with progress(json_out) as view:
         report = action(options, view)
@@ -463,8 +485,11 @@ def fuzzy(
      "attitude_deg": "--attitude", "position_m": "--position", "max_error_px": "--max-error"}
 )  # fmt: skip
 def reconstruct(
-    scene: Path = Arg(..., help="A folder of images (with --camera) or a dataset folder."),
+    scene: Path = Arg(..., help="A dataset folder, or images or a video (with --camera)."),
     camera: Path = camera_opt(),
+    start: int = start_opt(),
+    end: int = end_opt(),
+    every: int = every_opt(),
     pairs: str = Opt("consecutive", help="consecutive, all, or pairs I:J[,I:J...]."),
     step: int = Opt(1, help="Use every K-th frame."),
     method: str = Opt("refined", help="paper (Eq. 1-4 only) or refined (+ LO, refinement)."),
@@ -500,6 +525,7 @@ def reconstruct(
         baseline, term.parse_floats(attitude, "--attitude"),
         term.parse_floats(position, "--position"),
         check, settings.verbose, out, rerun, force, mode, overlap,
+        video_frames(start, end, every),
     )  # fmt: skip
     with progress(json_out) as view:
         report = action(options, view)
