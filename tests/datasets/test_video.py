@@ -159,3 +159,32 @@ def test_kitti_frames_as_a_video_reconstruct_to_the_same_poses(tmp_path, dataset
             assert _angle_deg(R1 @ R0.T) <= rot_deg, name
             cos = np.clip(t0 @ t1 / np.linalg.norm(t0) / np.linalg.norm(t1), -1, 1)
             assert np.degrees(np.arccos(cos)) <= dir_deg, name
+
+
+# ------------------------------------------------------------------------------------------
+# the command line
+# ------------------------------------------------------------------------------------------
+
+
+def test_cli_imports_and_refuses_videos(tmp_path, lossless):
+    from typer.testing import CliRunner
+
+    from quadavoid.cli import app
+
+    runner = CliRunner()
+    camera = tmp_path / "camera.yaml"
+    save_camera(camera, CAMERA, force=False)
+    out = tmp_path / "scene"
+    args = ["dataset", "import", str(lossless), "--camera", str(camera), "--out", str(out)]
+    result = runner.invoke(app, [*args, "--start", "1", "--every", "5", "--json"])
+    assert result.exit_code == 0, result.stderr
+    doc = json.loads(result.stdout)
+    assert doc["frames"] == 3 and doc["first"] == "frame_000001.png"
+    bad = runner.invoke(app, [*args[:-1], str(tmp_path / "x"), "--end", "0"])
+    assert bad.exit_code == 2 and "--end" in bad.stderr, bad.stderr
+    empty = tmp_path / "empty.mp4"
+    empty.write_bytes(b"")
+    result = runner.invoke(app, ["reconstruct", str(empty), "--camera", str(camera), "--json"])
+    assert result.exit_code == 2
+    assert "empty" in json.loads(result.stdout)["error"]
+    assert len(result.stderr.strip().splitlines()) == 1
