@@ -6,17 +6,24 @@ import numpy as np
 
 
 def rotation_error_deg(R_est: np.ndarray, R_gt: np.ndarray) -> float:
-    """Geodesic angle of R_estᵀ R_gt in degrees."""
-    c = (np.trace(np.asarray(R_est).T @ np.asarray(R_gt)) - 1.0) / 2.0
-    return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
+    """Geodesic angle of R_estᵀ R_gt in degrees: the length of its rotation vector.
+
+    Not ``arccos((trace − 1) / 2)``: a matrix orthonormal only to a file's printed digits
+    (KITTI's poses) has a trace above 3 for small angles, which the arccos clamps to 0°.
+    SciPy projects the product onto the nearest rotation first.
+    """
+    from scipy.spatial.transform import Rotation
+
+    M = np.asarray(R_est, dtype=np.float64).T @ np.asarray(R_gt, dtype=np.float64)
+    return float(np.degrees(Rotation.from_matrix(M).magnitude()))
 
 
 def translation_direction_error_deg(t_est: np.ndarray, t_gt: np.ndarray) -> float:
     """Angle between the directions of two translations in degrees (scale-free)."""
     a = np.asarray(t_est, dtype=np.float64)
     b = np.asarray(t_gt, dtype=np.float64)
-    c = a @ b / max(np.linalg.norm(a) * np.linalg.norm(b), 1e-300)
-    return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
+    # atan2 of |a × b| and a · b: exact at small angles, where an arccos loses its digits
+    return float(np.degrees(np.arctan2(np.linalg.norm(np.cross(a, b)), a @ b)))
 
 
 def summarize(values: list[float] | np.ndarray) -> dict[str, float | None]:

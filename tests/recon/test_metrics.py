@@ -3,6 +3,7 @@ direction, and the median / p90 / max summary on hand-counted samples."""
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import pytest
 
@@ -58,3 +59,21 @@ def test_summarize_median_p90_max_of_finite_values():
     assert s == {"median": 5.5, "p90": pytest.approx(9.1), "max": 10.0}
     assert summarize([]) == {"median": None, "p90": None, "max": None}
     assert summarize([None, float("nan")]) == {"median": None, "p90": None, "max": None}
+
+
+def test_a_small_rotation_error_is_not_clamped_to_zero():
+    # 0.007° about an oblique axis (OpenCV's Rodrigues builds it), in a matrix that is
+    # orthonormal only to ~7 digits, as KITTI's printed poses are
+    axis = np.array([1.0, 2.0, 3.0]) / np.sqrt(14.0)
+    R_gt = cv2.Rodrigues(axis * np.radians(0.007))[0] * (1 + 2e-7)
+    assert (np.trace(R_gt) - 1) / 2 > 1  # the arccos of the trace would clamp to 0°
+    err = rotation_error_deg(np.eye(3), R_gt)
+    assert err == pytest.approx(0.007, rel=1e-4)
+    assert f"{err:.3f}" == "0.007"
+
+
+def test_a_small_translation_direction_error_is_exact():
+    a = np.radians(1e-5)
+    assert translation_direction_error_deg(
+        np.array([0.0, 0.0, 2.0]), np.array([np.sin(a), 0.0, np.cos(a)])
+    ) == pytest.approx(1e-5, rel=1e-6)
