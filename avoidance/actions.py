@@ -13,6 +13,7 @@ from typing import Any
 
 from quadavoid.errors import InputError, OptionsError
 from quadavoid.fileio import check_writable, write_text_atomic, write_with_atomic
+from quadavoid.palette import FIGURE_FORMATS, save_figure
 
 TURNS = ("right", "left")
 
@@ -27,8 +28,14 @@ class FuzzyOptions:
     plot_dir: Path | None = None  # folder for Fig. 5–8 and the control surfaces (PNG)
     surface: Path | None = None  # the d × θ surface as a CSV grid
     force: bool = False  # replace existing figures or grid
+    figure_format: str = "png"  # png, svg or pdf (quadavoid.palette.FIGURE_FORMATS)
 
     def __post_init__(self) -> None:
+        if self.figure_format not in FIGURE_FORMATS:
+            raise OptionsError(
+                "figure_format",
+                f"must be one of {', '.join(FIGURE_FORMATS)}, got {self.figure_format!r}",
+            )
         if self.turn not in TURNS:
             raise OptionsError("turn", f"must be 'right' or 'left', got {self.turn!r}")
         if not (self.rules or self.evaluate or self.plot_dir or self.surface):
@@ -84,13 +91,14 @@ def _write_figures(definition: Any, options: FuzzyOptions) -> tuple[str, ...]:
 
     engine = CompiledEngine(definition)
     figures: dict[Path, Any] = {}
+    ext = options.figure_format
     if options.plot_dir is not None:
         if options.plot_dir.exists() and not options.plot_dir.is_dir():
             raise InputError(f"{options.plot_dir} exists and is not a folder")
         for name, fig in plots.membership_figures(definition).items():
-            figures[options.plot_dir / f"{name}.png"] = fig
+            figures[options.plot_dir / f"{name}.{ext}"] = fig
         for t in TURNS:
-            figures[options.plot_dir / f"surface_{t}.png"] = plots.surface_figure(
+            figures[options.plot_dir / f"surface_{t}.{ext}"] = plots.surface_figure(
                 *engine.surface(t), t
             )
     targets = [*figures, *([options.surface] if options.surface is not None else [])]
@@ -98,7 +106,7 @@ def _write_figures(definition: Any, options: FuzzyOptions) -> tuple[str, ...]:
         check_writable(path, force=options.force)  # all or nothing: check every output first
     written = []
     for path, fig in figures.items():
-        write_with_atomic(path, lambda tmp, fig=fig: fig.savefig(tmp, format="png"), force=True)
+        write_with_atomic(path, lambda tmp, fig=fig: save_figure(fig, tmp, ext), force=True)
         written.append(str(path))
     if options.surface is not None:
         grid = plots.surface_csv(*engine.surface(options.turn))

@@ -12,6 +12,20 @@ import numpy as np
 
 from quadavoid.avoidance.membership import ControllerDefinition, Variable
 
+# The paper's symbols (Fig. 4: d = |RB|, θ the supplementary angle at B) on the axes. The
+# output is the heading change, Δψ; the paper's α1, α2 decide the turn's side and are no input.
+AXIS_LABELS = {
+    "distance": "d = |RB|, distance to the nearest keypoint",
+    "theta_right": "θ, supplementary angle at B (right turn)",
+    "theta_left": "θ, supplementary angle at B (left turn)",
+    "heading": "Δψ, heading change (> 0 left)",
+}
+
+
+def axis_label(var: Variable) -> str:
+    """The axis label of a variable: its symbol, meaning and unit."""
+    return f"{AXIS_LABELS.get(var.name, var.name)} [{var.unit}]"
+
 
 def _figure(width: float, height: float) -> Any:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -34,8 +48,8 @@ def _draw_variable(ax: Any, var: Variable, title: str) -> None:
         )
     ax.set_xlim(var.lo, var.hi)
     ax.set_ylim(0.0, 1.15)
-    ax.set_xlabel(f"{var.name} [{var.unit}]")
-    ax.set_ylabel("membership")
+    ax.set_xlabel(axis_label(var))
+    ax.set_ylabel("membership μ [-]")
     ax.set_title(title, fontsize=10)
     ax.grid(alpha=0.3)
 
@@ -47,7 +61,7 @@ def membership_figures(definition: ControllerDefinition) -> dict[str, Any]:
         "fig5_distance": (definition.right.distance, "Fig. 5  distance d = |RB|"),
         "fig6_theta_right": (definition.right.angle, "Fig. 6  θ, right turn"),
         "fig7_theta_left": (definition.left.angle, "Fig. 7  θ, left turn (mirror of Fig. 6)"),
-        "fig8_heading": (definition.right.heading, "Fig. 8  heading change (> 0 left)"),
+        "fig8_heading": (definition.right.heading, "Fig. 8  heading change Δψ (> 0 left)"),
     }
     out = {}
     for key, (var, title) in items.items():
@@ -68,8 +82,8 @@ def surface_figure(d: np.ndarray, theta: np.ndarray, z: np.ndarray, turn: str) -
     levels = np.linspace(-90, 90, 37)
     cs = ax.contourf(d, theta, z, levels=levels, cmap="coolwarm_r")
     ax.contour(d, theta, z, levels=levels[::3], colors="k", linewidths=0.4)
-    fig.colorbar(cs, ax=ax, label="heading change [deg] (> 0 left, < 0 right)")
-    ax.set_xlabel("d [m]")
+    fig.colorbar(cs, ax=ax, label="Δψ, heading change [deg] (> 0 left, < 0 right)")
+    ax.set_xlabel("d = |RB| [m]")
     ax.set_ylabel("θ [deg] (> 0: B left of R→T)")
     ax.set_title(
         f"control surface, {turn} turn (Table 2{' mirrored' if turn == 'left' else ''})",

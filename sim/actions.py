@@ -24,6 +24,7 @@ from quadavoid.datasets.real_world import check_real_inputs, real_world
 from quadavoid.datasets.world import World, load_world
 from quadavoid.errors import OptionsError
 from quadavoid.fileio import atomic_path, staged_dir
+from quadavoid.palette import FIGURE_FORMATS
 from quadavoid.sim.campaign import CampaignResult, run_campaign, run_campaign_folder
 from quadavoid.sim.controllers import CONTROLLERS, check_controller_name
 from quadavoid.sim.executors import ExecutorOptions
@@ -71,6 +72,7 @@ class FlyOptions:
     force: bool = False  # replace existing outputs
     camera: Path | None = None  # real scenes: a camera file replacing (or supplying) the scene's
     video: Any = None  # a video scene: datasets.VideoFrames (start, end, every); None: all
+    figure_format: str = "png"  # of the plot: png, svg or pdf (trajectory.<format>)
 
     def __post_init__(self) -> None:
         if not str(self.scene):
@@ -85,6 +87,11 @@ class FlyOptions:
         for name in ("cruise_speed", "camera_rate_hz", "timeout_s"):
             _positive(name, getattr(self, name))
         check_real_inputs(self.frames, self.baseline_m, self.goal_distance_m, self.goal)
+        if self.figure_format not in FIGURE_FORMATS:
+            raise OptionsError(
+                "figure_format",
+                f"must be one of {', '.join(FIGURE_FORMATS)}, got {self.figure_format!r}",
+            )
         if self.camera is not None and not isinstance(self.camera, Path):
             raise OptionsError("camera", f"must be a Path, got {self.camera!r}")
         if self.video is not None:
@@ -219,6 +226,7 @@ def fly(options: FlyOptions, progress: Progress | None = None) -> FlyReport:
                 rerun_path=rerun_tmp,
                 force=True,
                 published=lambda p: _final_path(p, final),
+                figure_format=options.figure_format,
             )
     return FlyReport(flight, written)
 

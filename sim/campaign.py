@@ -455,43 +455,68 @@ def write_campaign(
     return written
 
 
-def _plot(result: CampaignResult, path: Path) -> None:
-    import matplotlib
+def _plot(result: CampaignResult, path: Path, format: str = "png") -> None:
+    from quadavoid.palette import save_figure
 
-    matplotlib.use("Agg")
+    save_figure(campaign_figure(result), path, format)
+
+
+def campaign_figure(result: CampaignResult) -> Any:
+    """campaign.png: outcome rates with Wilson 95 % intervals, clearance and detour histograms;
+    one colour per controller on every panel (:mod:`quadavoid.palette`)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
+    from matplotlib.patches import Patch
+
+    from quadavoid.palette import controller_colour, integer_ticks
 
     ctrl = result.summary["controllers"]
     names = list(ctrl)
+    colours = [controller_colour(n, names) for n in names]
     fig = Figure(figsize=(12, 4.2), constrained_layout=True)
+    FigureCanvasAgg(fig)
     ax1, ax2, ax3 = fig.subplots(1, 3)
     x = np.arange(len(names))
-    for dx, key in ((-0.2, "success"), (0.2, "collision")):
+    for dx, key, hatch in ((-0.2, "success", None), (0.2, "collision", "///")):
         rate = np.array([ctrl[n][f"{key}_rate"] for n in names]) * 100
         ci = np.array([ctrl[n][f"{key}_rate_ci95"] for n in names]).reshape(-1, 2).T * 100
         # Wilson intervals are not symmetric about the rate: give both arms.
         err = np.clip(np.abs(ci - rate), 0, None)
-        ax1.bar(x + dx, rate, 0.4, yerr=err, capsize=4, label=key)
+        ax1.bar(
+            x + dx, rate, 0.4, yerr=err, capsize=4, color="white" if hatch else colours,
+            edgecolor=colours, hatch=hatch, lw=1.5,
+        )  # fmt: skip
     ax1.set_xticks(x, names)
-    ax1.set_ylabel("% of flights (bars: Wilson 95 % interval)")
+    ax1.set_xlabel("controller")
+    ax1.set_ylabel("flights [%] (error bars: Wilson 95 % interval)")
     ax1.set_ylim(0, 105)
-    ax1.legend()
+    ax1.legend(
+        handles=[
+            Patch(facecolor="0.5", edgecolor="0.5", label="success"),
+            Patch(facecolor="white", edgecolor="0.5", hatch="///", label="collision"),
+        ]
+    )
     ax1.set_title("outcome")
-    for n in names:
+    for n, colour in zip(names, colours, strict=True):
         c = np.array([r["min_clearance_m"] for r in result.rows if r["controller"] == n])
-        ax2.hist(np.clip(c, 0, 6), bins=30, range=(0, 6), histtype="step", lw=1.5, label=n)
+        ax2.hist(
+            np.clip(c, 0, 6), bins=30, range=(0, 6), histtype="step", lw=1.5, label=n, color=colour
+        )
     ax2.axvline(0.3, color="k", ls="--", lw=1)
     ax2.set_xlabel("minimum clearance [m] (dashed: vehicle radius)")
-    ax2.set_ylabel("flights")
+    ax2.set_ylabel("flights [count]")
+    integer_ticks(ax2.yaxis)
     ax2.legend()
     ax2.set_title("clearance")
-    for n in names:
+    for n, colour in zip(names, colours, strict=True):
         pr = [r["path_ratio"] for r in result.rows if r["controller"] == n and r["success"]]
         if pr:
-            ax3.hist(pr, bins=30, range=(0.95, 1.6), histtype="step", lw=1.5, label=n)
-    ax3.set_xlabel("path length / straight line (successful flights)")
+            ax3.hist(pr, bins=30, range=(0.95, 1.6), histtype="step", lw=1.5, label=n, color=colour)
+    ax3.set_xlabel("path length / straight line [-] (successful flights)")
+    ax3.set_ylabel("flights [count]")
+    integer_ticks(ax3.yaxis)
     ax3.legend()
     ax3.set_title("detour")
     s = result.summary
     fig.suptitle(f"campaign: {s['scenes']} scenes, {s['vision']} vision, seed {s['seed']}")
-    fig.savefig(path, dpi=100, format="png")
+    return fig

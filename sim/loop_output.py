@@ -5,11 +5,20 @@ from __future__ import annotations
 import json
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from quadavoid.fileio import write_text_atomic, write_with_atomic
+from quadavoid.fileio import check_writable, write_text_atomic, write_with_atomic
 from quadavoid.frames import rotation_from_euler
+from quadavoid.palette import (
+    KEYPOINT_COLOUR,
+    OBSTACLE_COLOUR,
+    STAGE_COLOURS,
+    STAGE_LABELS,
+    ZONE_COLOUR,
+    save_figure,
+)
 from quadavoid.sim.loop import LoopFlight
 from quadavoid.sim.output import (
     FLIGHT_JSON,
@@ -19,7 +28,14 @@ from quadavoid.sim.output import (
     trajectory_csv,
 )
 
-STAGE_COLOURS = {"OA": "tab:green", "AB": "tab:blue", "BC": "tab:red", "CD": "tab:purple"}
+# Fig. 10's named points: O on the ground and A above it coincide in the top view, so each has
+# its own marker and label side.
+POINT_STYLES = {
+    "O": {"marker": "o", "s": 90, "facecolors": "none", "edgecolors": "k", "lw": 1.5},
+    "A": {"marker": "^", "s": 36, "color": "k"},
+    "D": {"marker": "*", "s": 120, "color": "k"},
+}
+LABEL_OFFSETS = {"O": (-14, -14), "A": (6, 6), "D": (6, 6)}
 
 
 def write_loop_flight(
@@ -30,6 +46,7 @@ def write_loop_flight(
     rerun_path: str | Path | None = None,
     force: bool = False,
     published: Callable[[str], str] = str,
+    figure_format: str = "png",
 ) -> dict[str, str]:
     """Write a closed-loop flight's outputs into ``out_dir``; returns ``{kind: path}``.
 
@@ -37,7 +54,10 @@ def write_loop_flight(
     are published under another name); flight.json lists the published paths."""
     out = Path(out_dir)
     rr_path = None if rerun_path is None else Path(rerun_path)
+    plot_name = PLOT_PNG if figure_format == "png" else f"trajectory.{figure_format}"
     check_outputs(out, plot=plot, rerun_path=rr_path, force=force)
+    if plot and plot_name != PLOT_PNG:
+        check_writable(out / plot_name, force=force)
     out.mkdir(parents=True, exist_ok=True)
     written = {
         "trajectory": str(
@@ -46,7 +66,9 @@ def write_loop_flight(
     }
     if plot:
         written["plot"] = str(
-            write_with_atomic(out / PLOT_PNG, lambda p: plot_fig10(lf, p), force=force)
+            write_with_atomic(
+                out / plot_name, lambda p: plot_fig10(lf, p, figure_format), force=force
+            )
         )
     if rr_path is not None:
         written["rerun"] = str(write_with_atomic(rr_path, lambda p: _rerun(lf, p), force=force))
@@ -79,44 +101,44 @@ def _keypoints(lf: LoopFlight, limit: int = 4000) -> np.ndarray:
     return allp
 
 
-def plot_fig10(lf: LoopFlight, path: Path) -> None:
-    """Our Fig. 10: 3-D view and top view — trajectory by stage, keypoints (red), the obstacle
-    zone (blue), the true obstacles (grey outline), O, A and D."""
-    import matplotlib
+def plot_fig10(lf: LoopFlight, path: Path, format: str = "png") -> None:
+    """Save :func:`fig10_figure` at ``path`` as ``format`` (png, svg, pdf)."""
+    save_figure(fig10_figure(lf), path, format)
 
-    matplotlib.use("Agg")
+
+def fig10_figure(lf: LoopFlight) -> Any:
+    """Our Fig. 10: 3-D view and top view — trajectory by stage, keypoints (red), the obstacle
+    zone (blue), the true obstacles (grey outline), O, A and D, with a legend of each."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
 
     f = lf.flight
     p = f.positions
     fig = Figure(figsize=(13, 5.6), constrained_layout=True)
+    FigureCanvasAgg(fig)
     ax3 = fig.add_subplot(1, 2, 1, projection="3d")
     ax2 = fig.add_subplot(1, 2, 2)
     kp = _keypoints(lf)
     if len(kp):
-        ax3.scatter(kp[:, 0], kp[:, 1], kp[:, 2], s=1, c="red", alpha=0.25, label="keypoints")
-        ax2.scatter(kp[:, 0], kp[:, 1], s=1, c="red", alpha=0.25, label="keypoints")
-    for k, hull in enumerate(_zone_hulls(lf)):
-        ax2.fill(
-            hull[:, 0],
-            hull[:, 1],
-            color="tab:blue",
-            alpha=0.04,
-            lw=0,
-            label="obstacle zone" if k == 0 else None,
-        )
+        ax3.scatter(kp[:, 0], kp[:, 1], kp[:, 2], s=1, c=KEYPOINT_COLOUR, alpha=0.25)
+        ax2.scatter(kp[:, 0], kp[:, 1], s=1, c=KEYPOINT_COLOUR, alpha=0.25)
+    hulls = _zone_hulls(lf)
+    for hull in hulls:  # faint each, so that where the zone was seen often reads darker
+        ax2.fill(hull[:, 0], hull[:, 1], color=ZONE_COLOUR, alpha=0.06, lw=0)
     cloud = lf.world.cloud
     if len(cloud):
         c = cloud[:: max(1, len(cloud) // 5000)]
         ax3.scatter(c[:, 0], c[:, 1], c[:, 2], s=1, c="0.45", alpha=0.4)
-        ax2.scatter(c[:, 0], c[:, 1], s=1, c="0.45", alpha=0.4, label="real cloud")
+        ax2.scatter(c[:, 0], c[:, 1], s=1, c="0.45", alpha=0.4)
     for ob in lf.world.obstacles:
         fp = np.vstack([ob.footprint, ob.footprint[:1]])
-        ax2.plot(fp[:, 0], fp[:, 1], color="0.3", lw=1.2)
+        ax2.plot(fp[:, 0], fp[:, 1], color=OBSTACLE_COLOUR, lw=1.2)
         for z in (ob.z_min, ob.z_max):
-            ax3.plot(fp[:, 0], fp[:, 1], np.full(len(fp), z), color="0.3", lw=0.8)
+            ax3.plot(fp[:, 0], fp[:, 1], np.full(len(fp), z), color=OBSTACLE_COLOUR, lw=0.8)
         for x, y in ob.footprint:
-            ax3.plot([x, x], [y, y], [ob.z_min, ob.z_max], color="0.3", lw=0.8)
+            ax3.plot([x, x], [y, y], [ob.z_min, ob.z_max], color=OBSTACLE_COLOUR, lw=0.8)
     for stage, colour in STAGE_COLOURS.items():
         idx = np.flatnonzero(f.stage == stage)
         if idx.size == 0:
@@ -129,11 +151,15 @@ def plot_fig10(lf: LoopFlight, path: Path) -> None:
             ax3.plot(seg[:, 0], seg[:, 1], seg[:, 2], color=colour, lw=2, label=label)
             ax2.plot(seg[:, 0], seg[:, 1], color=colour, lw=2, label=label)
     s = f.scenario
-    for name, w in (("O", s.start), ("A", s.waypoints[0]), ("D", s.waypoints[-1])):
-        ax3.scatter(*w, color="k", s=16)
+    points = {"O": s.start, "A": s.waypoints[0], "D": s.waypoints[-1]}
+    for name, w in points.items():
+        ax3.scatter(*w, **POINT_STYLES[name], zorder=5)
         ax3.text(w[0], w[1], w[2], f" {name}")
-        ax2.scatter(w[0], w[1], color="k", s=16)
-        ax2.annotate(name, (w[0], w[1]), textcoords="offset points", xytext=(4, 4))
+        ax2.scatter(w[0], w[1], **POINT_STYLES[name], zorder=5)
+        ax2.annotate(
+            name, (w[0], w[1]), textcoords="offset points", xytext=LABEL_OFFSETS[name],
+            fontweight="bold",
+        )  # fmt: skip
     ax3.set_xlabel("x [m]")
     ax3.set_ylabel("y [m]")
     ax3.set_zlabel("z [m]")
@@ -143,14 +169,30 @@ def plot_fig10(lf: LoopFlight, path: Path) -> None:
     ax2.set_aspect("equal", adjustable="datalim")
     ax2.grid(True, alpha=0.3)
     ax2.set_title("top view")
-    ax2.legend(loc="lower right", markerscale=6)
+    handles = [
+        Line2D([], [], color=c, lw=2, label=STAGE_LABELS[k]) for k, c in STAGE_COLOURS.items()
+    ]
+    marker = {"ls": "", "markeredgecolor": "k"}
+    handles += [
+        Line2D([], [], marker="o", markerfacecolor="none", ms=9, label="O start", **marker),
+        Line2D([], [], marker="^", markerfacecolor="k", ms=7, label="A take-off point", **marker),
+        Line2D([], [], marker="*", markerfacecolor="k", ms=11, label="D goal", **marker),
+    ]
+    handles.append(Line2D([], [], ls="", marker="o", color=KEYPOINT_COLOUR, label="keypoints"))
+    if hulls:
+        handles.append(Patch(color=ZONE_COLOUR, alpha=0.5, label="obstacle zone (as seen)"))
+    if len(cloud):
+        handles.append(Line2D([], [], ls="", marker="o", color="0.45", label="real cloud"))
+    if lf.world.obstacles:
+        handles.append(Line2D([], [], color=OBSTACLE_COLOUR, lw=1.2, label="true obstacles"))
+    ax2.legend(handles=handles, loc="best", fontsize=8, framealpha=0.85)
     m = lf.summary()
     fig.suptitle(
         f"{m['scene']} ({m['vision']} vision, {m['controller']}): {m['status']}, "
         f"min clearance {_metres(m['min_clearance_m'])}, path {m['path_length_m']:.1f} m "
         f"({m['path_ratio']:.2f}× straight), {m['time_s']:.1f} s"
     )
-    fig.savefig(path, dpi=110, format="png")
+    return fig
 
 
 def _metres(v: float | None) -> str:

@@ -47,12 +47,18 @@ def test_fly_writes_the_trajectory(flown):
         rows = list(csv.DictReader(fh))
     assert rows[0]["stage"] == "OA" and rows[-1]["stage"] == "AB"
     last = rows[-1]
-    assert float(last["x"]) == pytest.approx(20.0, abs=0.2)
-    assert float(last["y"]) == pytest.approx(20.0, abs=0.2)
-    assert float(last["z"]) == pytest.approx(3.0, abs=0.05)
+    assert float(last["x_m"]) == pytest.approx(20.0, abs=0.2)
+    assert float(last["y_m"]) == pytest.approx(20.0, abs=0.2)
+    assert float(last["z_m"]) == pytest.approx(3.0, abs=0.05)
     # Written at 100 Hz from the 1 kHz log, ending on the flight's last step.
-    assert float(rows[0]["t"]) == 0.0 and float(rows[1]["t"]) == pytest.approx(0.01)
-    assert float(last["t"]) == pytest.approx(report["time_s"], abs=1e-6)
+    assert float(rows[0]["t_s"]) == 0.0 and float(rows[1]["t_s"]) == pytest.approx(0.01)
+    assert float(last["t_s"]) == pytest.approx(report["time_s"], abs=1e-6)
+    # every column but the stage and the waypoint index carries its unit
+    assert len(rows[0]) == 31
+    assert [c for c in rows[0] if "_" not in c] == ["stage", "waypoint"]
+    assert {"vx_m_s", "yaw_rad", "p_rad_s", "omega1_rad_s", "U1_N", "U2_N_m", "V4_V"} <= set(
+        rows[0]
+    )
 
 
 def test_fly_demo_points_avoids_and_plots(tmp_path):
