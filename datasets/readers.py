@@ -14,6 +14,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 from collections.abc import Callable
@@ -41,7 +42,6 @@ from quadavoid.datasets.scene import (
 )
 from quadavoid.datasets.video import VideoFrames, read_video
 from quadavoid.datasets.world import Obstacle
-from quadavoid.errors import OptionsError
 from quadavoid.frames import invert_pose, pose_matrix
 
 SCENE_FORMAT_VERSION = 1
@@ -435,8 +435,8 @@ def load_scene(
         camera: a Camera or a camera file (any format ``quadavoid.calib.read_camera`` reads)
             that replaces the dataset's own calibration
             (required for a plain image folder without ``camera.yaml``).
-        video: which frames of a video file (``path`` a file OpenCV's FFmpeg backend reads)
-            make the scene; None: all of them. Refused for a folder.
+        video: which frames (start, end, every) make the scene, of a video file (``path`` a
+            file OpenCV's FFmpeg backend reads) or of a folder's frames; None: all of them.
     Raises:
         DatasetError: missing or empty folder, unknown layout, unreadable video, unreadable
             calibration, pose files of the wrong length or with non-finite values, mismatched
@@ -450,12 +450,19 @@ def load_scene(
         if format not in (None, "video"):
             raise DatasetError(f"{root} is not a folder (format {format} reads folders)")
         return read_video(root, cam, video)
-    if video is not None and not video.is_default:
-        raise OptionsError("video", f"selects frames of a video file; {root} is a folder")
     if not any(root.iterdir()):
         raise DatasetError(f"scene folder {root} is empty")
     if format is None:
         format = detect_format(root)
     if format not in READERS:
         raise DatasetError(f"unknown format {format!r}; known formats: {', '.join(READERS)}")
-    return READERS[format](root, cam)
+    scene = READERS[format](root, cam)
+    if video is None or video.is_default:
+        return scene
+    chosen = scene.frames[video.start : video.end : video.every]
+    if not chosen:
+        raise DatasetError(
+            f"{root} has {len(scene)} frames; start {video.start}, end {video.end}, every "
+            f"{video.every} chose none"
+        )
+    return dataclasses.replace(scene, frames=chosen)

@@ -28,7 +28,10 @@ from quadavoid.errors import OptionsError
 
 @dataclass(frozen=True)
 class VideoFrames:
-    """Which frames of a video make the scene: ``start``, ``start + every``, … before ``end``."""
+    """Which frames make the scene: ``start``, ``start + every``, … before ``end``.
+
+    Frame numbers of a video file, or positions in a folder scene's frame order.
+    """
 
     start: int = 0  # first frame number (0-based)
     end: int | None = None  # stop before this frame number; None: the end of the video

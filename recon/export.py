@@ -134,18 +134,20 @@ def write_rerun(
     *,
     force: bool,
 ) -> Path:
-    """An .rrd recording: per pair (timeline ``pair``) both images, keypoints, matches, the two
-    camera frusta (Pinhole + Transform3D, camera 1 = world) and the point cloud.
+    """An .rrd recording: per pair (timeline ``pair``) both images (JPEG), keypoints, matches,
+    the two camera frusta (Pinhole + Transform3D, camera 1 = world) and the point cloud coloured
+    from image 1, with a default layout (:func:`quadavoid.recording.pairs_blueprint`).
 
     Saved to file through rerun's ``RecordingStream.save``; no viewer is spawned.
     """
     from quadavoid.deps import import_rerun
+    from quadavoid.recording import jpeg_image, pairs_blueprint
 
     rr = import_rerun()
 
     def writer(tmp: Path) -> None:
         rec = rr.RecordingStream("quadavoid_reconstruct")
-        rec.save(os.fspath(tmp))
+        rec.save(os.fspath(tmp), default_blueprint=pairs_blueprint())
         rec.log("world", rr.ViewCoordinates.RDF, static=True)  # OpenCV camera axes
         for k, rep in enumerate(pairs):
             rec.set_time("pair", sequence=k)
@@ -166,9 +168,7 @@ def write_rerun(
                 )
                 img = image_bgr(idx)
                 if img is not None:
-                    rec.log(
-                        f"world/{tag}/image", rr.Image(img[..., ::-1] if img.ndim == 3 else img)
-                    )
+                    rec.log(f"world/{tag}/image", jpeg_image(rr, img))
                 kp = features[idx].keypoints
                 rec.log(f"world/{tag}/image/keypoints", rr.Points2D(kp, radii=1.0))
             m = rep.matches
@@ -179,7 +179,9 @@ def write_rerun(
                 colors = np.where(inl[:, None], [[0, 200, 0]], [[220, 40, 40]]).astype(np.uint8)
                 rec.log("world/cam2/image/matches", rr.LineStrips2D(strips, colors=colors))
             if res.ok and len(rep.points_in_cam1):
-                rec.log("world/points", rr.Points3D(rep.points_in_cam1, radii=0.02))
+                px1 = features[rep.i].keypoints[rep.matches[res.point_match_index][:, 0]]
+                colors = colors_at(image_bgr(rep.i), px1)
+                rec.log("world/points", rr.Points3D(rep.points_in_cam1, colors=colors, radii=0.02))
             else:
                 rec.log("world/points", rr.Clear(recursive=False))
         rec.flush()

@@ -116,13 +116,14 @@ def write_sequence_rerun(
     frame its camera (frustum and image), the trajectory so far and the points triangulated
     so far (at their final positions)."""
     from quadavoid.deps import import_rerun
+    from quadavoid.recording import jpeg_image, sequence_blueprint
 
     rr = import_rerun()
     seg = report.main
 
     def writer(tmp: Path) -> None:
         rec = rr.RecordingStream("quadavoid_sequence")
-        rec.save(os.fspath(tmp))
+        rec.save(os.fspath(tmp), default_blueprint=sequence_blueprint())
         rec.log("world", rr.ViewCoordinates.RDF, static=True)  # OpenCV camera axes
         centres = seg.T_world_from_cam[:, :3, 3]
         for k, f in enumerate(seg.frames):
@@ -138,7 +139,7 @@ def write_sequence_rerun(
                 )
             img = image_bgr(f) if image_bgr is not None else None
             if img is not None:
-                rec.log("world/camera/image", rr.Image(img[..., ::-1] if img.ndim == 3 else img))
+                rec.log("world/camera/image", jpeg_image(rr, img))
             rec.log("world/trajectory", rr.LineStrips3D([centres[: k + 1]]))
             seen = seg.point_first_frame <= f
             rec.log(

@@ -204,10 +204,11 @@ def _rerun(lf: LoopFlight, path: Path, rate_hz: float = 30.0) -> None:
     from scipy.spatial.transform import Rotation
 
     from quadavoid.deps import import_rerun
+    from quadavoid.recording import flight_blueprint, jpeg_image
 
     rr = import_rerun()
     rec = rr.RecordingStream("quadavoid_fly")
-    rec.save(str(path))
+    rec.save(str(path), default_blueprint=flight_blueprint())
     f = lf.flight
     p = f.positions
     ok = np.all(np.isfinite(f.sim.state), axis=1)
@@ -267,7 +268,7 @@ def _rerun(lf: LoopFlight, path: Path, rate_hz: float = 30.0) -> None:
     for frame in log.frames:
         rec.set_time("time", duration=frame.t)
         if frame.image is not None:
-            rec.log("camera/image", rr.Image(frame.image))
+            rec.log("camera/image", jpeg_image(rr, frame.image))
         if frame.pixels is not None and len(frame.pixels):
             rec.log(
                 "camera/image/keypoints",

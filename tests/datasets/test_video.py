@@ -106,14 +106,17 @@ def test_a_selection_past_the_end_chooses_nothing(lossless):
         load_scene(lossless, camera=CAMERA, video=VideoFrames(start=50))
 
 
-def test_frame_selection_is_validated_and_refused_for_folders(tmp_path):
+def test_frame_selection_is_validated_and_applies_to_folders_too(tmp_path):
     with pytest.raises(OptionsError, match="end must be > start"):
         VideoFrames(start=5, end=5)
     with pytest.raises(OptionsError, match="every"):
         VideoFrames(every=0)
-    (tmp_path / "a.png").write_bytes(cv2.imencode(".png", np.zeros((H, W), np.uint8))[1])
-    with pytest.raises(OptionsError, match="video selects frames of a video file"):
-        load_scene(tmp_path, camera=CAMERA, video=VideoFrames(start=1))
+    for k in range(7):
+        (tmp_path / f"{k}.png").write_bytes(cv2.imencode(".png", np.zeros((H, W), np.uint8))[1])
+    scene = load_scene(tmp_path, camera=CAMERA, video=VideoFrames(start=1, end=6, every=2))
+    assert scene.names == ["1.png", "3.png", "5.png"]
+    with pytest.raises(DatasetError, match="has 7 frames"):
+        load_scene(tmp_path, camera=CAMERA, video=VideoFrames(start=7))
 
 
 # ------------------------------------------------------------------------------------------
