@@ -75,13 +75,13 @@ camera_opt = functools.partial(
     help="Camera file (OpenCV, COLMAP cameras.txt, ROS) replacing the dataset's.",
 )
 
-start_opt = functools.partial(Opt, 0, "--start", help="Video scene: first frame number.")
-end_opt = functools.partial(Opt, None, "--end", help="Video scene: stop before this frame.")
-every_opt = functools.partial(Opt, 1, "--every", help="Video scene: keep one frame in N.")
+start_opt = functools.partial(Opt, 0, "--start", help="First frame (of a video or folder).")
+end_opt = functools.partial(Opt, None, "--end", help="Stop before this frame.")
+every_opt = functools.partial(Opt, 1, "--every", help="Keep one frame in N.")
 
 
 def video_frames(start: int, end: int | None, every: int) -> Any:
-    """The frame choice of a video scene (None: every frame)."""
+    """The frame choice of a video or folder scene (None: every frame)."""
     from quadavoid.datasets.video import VideoFrames
 
     chosen = VideoFrames(start, end, every)
