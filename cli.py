@@ -30,6 +30,7 @@ app = typer.Typer(
     help="Monocular see-and-avoid for quadcopters: calibrate a camera, reconstruct obstacles, "
     "fly the fuzzy avoidance controller in simulation.",
     no_args_is_help=True,
+    add_completion=True,  # --install-completion / --show-completion (bash, zsh, fish, pwsh)
     pretty_exceptions_enable=False,
     rich_markup_mode="rich",
     context_settings={"help_option_names": ["-h", "--help"]},
@@ -224,13 +225,14 @@ def dataset_import(
 @dataset_app.command(
     "synth",
     epilog="Examples:\n\n  quadavoid dataset synth --scene demo --out demo_scene\n\n"
-    "  quadavoid dataset synth --scene my_world.toml --frames 80 --noise 0 --out clean",
+    "  quadavoid dataset synth --scene my_world.toml --count 80 --noise 0 --out clean",
 )
-@cli_errors({"noise_sigma": "--noise", "blur_sigma": "--blur"})
+@cli_errors({"noise_sigma": "--noise", "blur_sigma": "--blur", "frames": "--count"})
 def dataset_synth(
     out: Path = Opt(..., "--out", "-o", help="Folder to write the scene."),
     scene: str = Opt("demo", help="Built-in scene name or a .toml scene file."),
-    frames: int = Opt(None, help="Frames along the path (default: the file's)."),
+    count: int = Opt(None, help="Number of frames along the path (default: the file's)."),
+    frames: int = Opt(None, hidden=True),  # the old name of --count, still read
     noise: float = Opt(1.5, help="Pixel noise sigma, grey levels."),
     blur: float = Opt(0.0, help="Gaussian blur sigma, pixels."),
     seed: int = Opt(0, help="Seed of the pixel noise."),
@@ -241,7 +243,8 @@ def dataset_synth(
     from quadavoid.datasets.actions import SynthOptions, synth
 
     with progress(json_out) as view:
-        report = synth(SynthOptions(out, scene, frames, noise, blur, seed, force), view)
+        count = count if frames is None else frames
+        report = synth(SynthOptions(out, scene, count, noise, blur, seed, force), view)
     if json_out:
         return print_json(report.to_dict())
     console.print(f"wrote {out}: {report.frames} frames ({report.description})")
@@ -310,7 +313,8 @@ def fly(
     every: int = every_opt(),
     vision: str = Opt(None, help="render, points or oracle (default render; real: points)."),
     controller: str = Opt("fuzzy", help="fuzzy (the paper's), none or potential."),
-    plot: bool = Opt(False, "--plot", help="Also trajectory.png: our Fig. 10."),
+    plot: bool = Opt(False, "--plot", help="Also trajectory.png (or .svg, .pdf): our Fig. 10."),
+    figure_format: str = Opt("png", "--figure-format", help="png, svg or pdf."),
     rerun: Path = Opt(None, "--rerun", help="Save a rerun recording (.rrd)."),
     wind: str = Opt("none", help="Wind model: none, constant or gusts."),
     wind_speed: float = Opt(1.0, help="Mean wind along +x (constant) or gust σ, m/s."),
@@ -334,7 +338,7 @@ def fly(
         scene, out, vision, controller, Wind.from_kind(wind, wind_speed, seed), seed,
         cruise_speed, camera_rate, timeout, term.parse_pair(frames, "--frames"), baseline,
         goal_distance, term.parse_floats(goal, "--goal"), plot, rerun, force, camera,
-        video_frames(start, end, every),
+        video_frames(start, end, every), figure_format,
     )  # fmt: skip
     with progress(json_out) as view:
         report = action(options, view)
@@ -437,6 +441,7 @@ def fuzzy(
     eval_spec: str = Opt(None, "--eval", help="Both engines at 'd=METRES,theta=DEGREES'."),
     turn: str = Opt("right", help="Turn of --eval and --surface: right or left."),
     plot: Path = Opt(None, "--plot", help="Folder for Fig. 5-8 and the control surfaces."),
+    figure_format: str = Opt("png", "--figure-format", help="png, svg or pdf."),
     surface: Path = Opt(None, help="Write the d × θ surface as a CSV grid."),
     json_out: bool = json_opt(),
     force: bool = force_opt(),
@@ -454,7 +459,7 @@ def fuzzy(
             eval_spec, "--eval", ("d", "theta"), "d=METRES,theta=DEGREES"
         )
         point = (values["d"], values["theta"])
-    report = action(FuzzyOptions(rules, point, turn, plot, surface, force))
+    report = action(FuzzyOptions(rules, point, turn, plot, surface, force, figure_format))
     if json_out:
         return print_json(report.to_dict())
     for t, lines in (report.rules or {}).items():
@@ -473,16 +478,17 @@ def fuzzy(
 
 @app.command(
     epilog="Examples:\n\n  quadavoid reconstruct ../shared/datasets/kitti_odometry_07_frames"
-    "0000-0059 --out rec/\n\n  quadavoid reconstruct corridor/ --camera camera.yaml --pairs 0:1"
+    "0000-0059 --out rec/\n\n  quadavoid reconstruct corridor/ --camera camera.yaml --frames 0:1"
     " --baseline 0.3 --attitude 0,0,45 --position 0,0,1.5 --out rec/\n\n"
-    "  quadavoid reconstruct scene/ --pairs all --step 5 --method paper --check pycolmap --json"
+    "  quadavoid reconstruct scene/ --frames all --step 5 --method paper --check pycolmap --json"
     "\n\nOutputs in --out: reconstruction.json; per pair pairs/I_J/points.ply, points_base.ply"
     " (Eq. 6) and a COLMAP text model. --mode sequence: sparse/, points.ply, trajectory.tum, "
     "sequence.json. Exit code 0 when a pair (or frame) succeeded, 1 when none did, 2 on bad input.",
 )
 @cli_errors(
     {"scene": "SCENE", "out_dir": "--out", "rerun_path": "--rerun", "baseline_m": "--baseline",
-     "attitude_deg": "--attitude", "position_m": "--position", "max_error_px": "--max-error"}
+     "attitude_deg": "--attitude", "position_m": "--position", "max_error_px": "--max-error",
+     "pairs": "--frames", "all_pairs": "--frames"}
 )  # fmt: skip
 def reconstruct(
     scene: Path = Arg(..., help="A dataset folder, or images or a video (with --camera)."),
@@ -490,7 +496,8 @@ def reconstruct(
     start: int = start_opt(),
     end: int = end_opt(),
     every: int = every_opt(),
-    pairs: str = Opt("consecutive", help="consecutive, all, or pairs I:J[,I:J...]."),
+    frames: str = Opt(None, help="Pairs: consecutive (default), all, or I:J[,I:J...]."),
+    pairs: str = Opt(None, hidden=True),  # the old name of --frames, still read
     step: int = Opt(1, help="Use every K-th frame."),
     method: str = Opt("refined", help="paper (Eq. 1-4 only) or refined (+ LO, refinement)."),
     baseline: float = Opt(None, help="Distance between the camera centres, m (no truth)."),
@@ -514,9 +521,13 @@ def reconstruct(
     from quadavoid.recon.actions import ReconstructOptions
     from quadavoid.recon.actions import reconstruct as action
 
+    if frames is not None and pairs is not None:
+        raise fail("give --frames only (--pairs is its old name)", json_out=json_out)
+    flag, pairs = ("--frames", frames) if pairs is None else ("--pairs", pairs)
+    pairs = pairs or "consecutive"
     chosen = None
     if pairs not in ("consecutive", "all"):
-        chosen = tuple(term.parse_pair(p, "--pairs") for p in pairs.split(","))
+        chosen = tuple(term.parse_pair(p, flag) for p in pairs.split(","))
     options = ReconstructOptions(
         scene, camera, chosen, pairs == "all", step,
         TwoViewOptions(method=method, max_error_px=max_error, seed=seed),
