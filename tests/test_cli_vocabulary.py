@@ -1,0 +1,93 @@
+"""One vocabulary across commands: --frames for frame pairs (reconstruct's old --pairs still
+read), --count for synth's number of frames, --figure-format, and shell completion."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+from typer.testing import CliRunner
+
+from quadavoid.cli import app
+
+runner = CliRunner()
+
+
+@pytest.fixture(scope="module")
+def two_frames(tmp_path_factory):
+    out = tmp_path_factory.mktemp("v") / "scene"
+    result = runner.invoke(
+        app, ["dataset", "synth", "--scene", "demo", "--count", "2", "--out", str(out), "--json"]
+    )
+    assert result.exit_code == 0, result.stderr
+    assert json.loads(result.stdout)["frames"] == 2
+    return out
+
+
+def test_synth_reads_its_old_frames_flag(tmp_path):
+    out = tmp_path / "old"
+    result = runner.invoke(
+        app, ["dataset", "synth", "--scene", "empty", "--frames", "2", "--out", str(out), "--json"]
+    )
+    assert result.exit_code == 0, result.stderr
+    assert json.loads(result.stdout)["frames"] == 2
+
+
+@pytest.mark.slow
+def test_reconstruct_frames_and_its_old_pairs_flag_agree(two_frames):
+    new = runner.invoke(app, ["reconstruct", str(two_frames), "--frames", "0:1", "--json"])
+    old = runner.invoke(app, ["reconstruct", str(two_frames), "--pairs", "0:1", "--json"])
+    assert new.exit_code == old.exit_code == 0, new.stderr + old.stderr
+    a, b = json.loads(new.stdout)["pairs"], json.loads(old.stdout)["pairs"]
+    assert [(p["i"], p["j"]) for p in a] == [(0, 1)]
+    assert a[0]["R_cam2_from_cam1"] == b[0]["R_cam2_from_cam1"]
+    both = runner.invoke(app, ["reconstruct", str(two_frames), "--frames", "0:1", "--pairs", "0:1"])
+    assert both.exit_code == 2 and "--frames only" in both.stderr
+    bad = runner.invoke(app, ["reconstruct", str(two_frames), "--frames", "1:0"])
+    assert bad.exit_code == 2 and "--frames expects I:J" in bad.stderr
+
+
+def test_help_shows_the_new_names_only():
+    recon = runner.invoke(app, ["reconstruct", "--help"], terminal_width=200).stdout
+    assert "--frames" in recon and "--pairs " not in recon
+    synth = runner.invoke(app, ["dataset", "synth", "--help"], terminal_width=200).stdout
+    assert "--count" in synth and "--frames" not in synth
+    for command in ("fly", "fuzzy"):
+        assert (
+            "--figure-format" in runner.invoke(app, [command, "--help"], terminal_width=200).stdout
+        )
+
+
+def test_figure_format_is_checked():
+    result = runner.invoke(app, ["fuzzy", "--plot", "figs", "--figure-format", "gif"])
+    assert result.exit_code == 2 and "--figure-format must be one of png, svg, pdf" in result.stderr
+
+
+def _complete(words: str) -> list[str]:
+    env = dict(
+        os.environ,
+        _QUADAVOID_COMPLETE="complete_bash",
+        COMP_WORDS=words,
+        COMP_CWORD=str(len(words.split(" ")) - 1),
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", "from quadavoid.cli import main; main()"],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr
+    return done.stdout.split()
+
+
+def test_shell_completion_completes_commands_and_options():
+    assert _complete("quadavoid rec") == ["reconstruct"]
+    assert set(_complete("quadavoid dataset ")) >= {"import", "synth", "fetch", "verify"}
+    options = _complete("quadavoid reconstruct --fr")
+    assert options == ["--frames"]  # not the hidden --pairs
+    shown = runner.invoke(app, ["--show-completion", "bash"])
+    assert shown.exit_code == 0 and "_QUADAVOID_COMPLETE=complete_bash" in shown.stdout
