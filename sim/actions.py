@@ -260,8 +260,14 @@ class CampaignOptions:
     controllers: tuple[str, ...] = tuple(CONTROLLERS)  # flown on every scene, in this order
     resume: bool = False  # continue the interrupted campaign of ``out`` (same parameters)
     force: bool = False  # replace existing outputs
+    figure_format: str = "png"  # of the plot: png, svg or pdf (campaign.<format>)
 
     def __post_init__(self) -> None:
+        if self.figure_format not in FIGURE_FORMATS:
+            raise OptionsError(
+                "figure_format",
+                f"must be one of {', '.join(FIGURE_FORMATS)}, got {self.figure_format!r}",
+            )
         for name in ("scenes", "workers"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
@@ -318,7 +324,12 @@ def campaign(options: CampaignOptions, progress: Progress | None = None) -> Camp
         result = run_campaign(options.scenes, **common)
         return CampaignReport(result, {})
     result = run_campaign_folder(
-        options.out, options.scenes, resume=options.resume, force=options.force, **common
+        options.out,
+        options.scenes,
+        resume=options.resume,
+        force=options.force,
+        figure_format=options.figure_format,
+        **common,
     )
     return CampaignReport(result, dict(result.outputs))
 

@@ -365,9 +365,11 @@ def run_campaign_folder(
     force: bool = False,
     progress: Callable[[str, int, int], None] | None = None,
     on_flight: Callable[[dict[str, Any]], None] | None = None,
+    figure_format: str = "png",
 ) -> CampaignResult:
     """Fly a campaign into the folder ``out``: ``flights.csv``, ``summary.json``,
-    ``campaign.png`` and ``campaign.json`` (the parameters).
+    ``campaign.png`` (or ``.svg``, ``.pdf``: ``figure_format``) and ``campaign.json`` (the
+    parameters).
 
     The flights stream into the staging folder :func:`quadavoid.sim.journal.staging_dir`
     (``out``) as they finish; when all are flown, ``flights.csv`` is rewritten sorted by
@@ -408,8 +410,11 @@ def run_campaign_folder(
             )
             journal.rewrite_sorted(lambda r: (int(r["scene"]), order[r["controller"]]))
             written = {"flights": str(out / "flights.csv"), "params": str(out / "campaign.json")}
-            written["plot"] = str(out / "campaign.png")
-            write_with_atomic(staging / "campaign.png", lambda p: _plot(result, p), force=True)
+            plot_name = f"campaign.{figure_format}"
+            written["plot"] = str(out / plot_name)
+            write_with_atomic(
+                staging / plot_name, lambda p: _plot(result, p, figure_format), force=True
+            )
             written["summary"] = str(out / "summary.json")
             summary = dict(result.summary, outputs=dict(written))
             text = json.dumps(summary, indent=2, allow_nan=False) + "\n"

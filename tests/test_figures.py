@@ -148,3 +148,21 @@ def test_fig10_tells_o_from_a_and_shows_the_zone(tmp_path):
     # O and A share x, y; their labels are set apart
     texts = {t.get_text(): t for t in top.texts}
     assert texts["O"].xyann != texts["A"].xyann
+
+
+@pytest.mark.slow
+def test_campaign_plot_in_a_vector_format(tmp_path):
+    from quadavoid.sim.actions import CampaignOptions, campaign
+
+    report = campaign(
+        CampaignOptions(
+            out=tmp_path / "c",
+            scenes=1,
+            vision="oracle",
+            controllers=("none",),
+            figure_format="svg",
+        )
+    )
+    assert Path(report.outputs["plot"]) == tmp_path / "c" / "campaign.svg"
+    assert (tmp_path / "c" / "campaign.svg").read_bytes()[:5] == b"<?xml"
+    assert not (tmp_path / "c" / "campaign.png").exists()
