@@ -377,6 +377,7 @@ def campaign(
     resume: Path = Opt(None, help="Continue this interrupted campaign (same parameters)."),
     distribution: str = Opt("default", help="Scene distribution: 'default' or a .toml file."),
     controllers: str = Opt("fuzzy,none,potential", help="Comma-separated controllers."),
+    figure_format: str = Opt("png", "--figure-format", help="png, svg or pdf."),
     json_out: bool = json_opt(),
     force: bool = force_opt(),
 ) -> None:
@@ -395,7 +396,7 @@ def campaign(
     folder = out or resume
     options = CampaignOptions(
         folder, scenes, seed, vision, workers, cluster, distribution, term.parse_names(controllers),
-        resume is not None, force,
+        resume is not None, force, figure_format,
     )  # fmt: skip
     try:
         with progress(json_out) as view:
