@@ -520,7 +520,8 @@ def campaign_figure(result: CampaignResult) -> Any:
     ax3.set_xlabel("path length / straight line [-] (successful flights)")
     ax3.set_ylabel("flights [count]")
     integer_ticks(ax3.yaxis)
-    ax3.legend()
+    if ax3.patches:
+        ax3.legend()
     ax3.set_title("detour")
     s = result.summary
     fig.suptitle(f"campaign: {s['scenes']} scenes, {s['vision']} vision, seed {s['seed']}")
