@@ -30,6 +30,7 @@ app = typer.Typer(
     help="Monocular see-and-avoid for quadcopters: calibrate a camera, reconstruct obstacles, "
     "fly the fuzzy avoidance controller in simulation.",
     no_args_is_help=True,
+    add_completion=True,  # --install-completion / --show-completion (bash, zsh, fish, pwsh)
     pretty_exceptions_enable=False,
     rich_markup_mode="rich",
     context_settings={"help_option_names": ["-h", "--help"]},
@@ -68,7 +69,24 @@ def _root(
 json_opt = functools.partial(Opt, False, "--json", help="Print one JSON object on stdout.")
 force_opt = functools.partial(Opt, False, "--force", help="Overwrite existing outputs.")
 format_opt = functools.partial(Opt, None, "--format", help="Reader: kitti, middlebury, vgg, euroc…")
-camera_opt = functools.partial(Opt, None, "--camera", help="Camera YAML replacing the dataset's.")
+camera_opt = functools.partial(
+    Opt,
+    None,
+    "--camera",
+    help="Camera file (OpenCV, COLMAP cameras.txt, ROS) replacing the dataset's.",
+)
+
+start_opt = functools.partial(Opt, 0, "--start", help="First frame (of a video or folder).")
+end_opt = functools.partial(Opt, None, "--end", help="Stop before this frame.")
+every_opt = functools.partial(Opt, 1, "--every", help="Keep one frame in N.")
+
+
+def video_frames(start: int, end: int | None, every: int) -> Any:
+    """The frame choice of a video or folder scene (None: every frame)."""
+    from quadavoid.datasets.video import VideoFrames
+
+    chosen = VideoFrames(start, end, every)
+    return None if chosen.is_default else chosen
 
 
 def progress(json_out: bool) -> term.ProgressView:
@@ -83,14 +101,18 @@ def wrote(outputs: dict[str, str]) -> None:
 @app.command(
     epilog="Examples:\n\n  quadavoid calibrate photos/ --board 9x6 --square 0.025 --out camera.yaml"
     "\n\n  quadavoid calibrate 'photos/left*.jpg' --fix-aspect --max-view-error 1.0 --json\n\n"
-    "  quadavoid calibrate --demo --out demo_camera.yaml   (built-in synthetic views)",
+    "  quadavoid calibrate --demo --out demo_camera.yaml   (built-in synthetic views)\n\n"
+    "  quadavoid calibrate photos/ --format colmap --out sparse/cameras.txt",
 )
 @cli_errors({"square_m": "--square", "max_view_error_px": "--max-view-error", "images": "IMAGES"})
 def calibrate(
     images: list[str] = Arg(None, help="Image files, folders or glob patterns.", show_default=0),
     board: str = Opt("9x6", help="Inner corners as COLSxROWS."),
     square: float = Opt(0.025, help="Square side, m (sets the extrinsics' unit)."),
-    out: Path = Opt(Path("camera.yaml"), "--out", "-o", help="Camera file (OpenCV YAML)."),
+    out: Path = Opt(Path("camera.yaml"), "--out", "-o", help="Camera file to write."),
+    format: str = Opt(
+        "opencv", help="opencv (YAML/XML/JSON by suffix), colmap (cameras.txt), ros."
+    ),
     fix_aspect: bool = Opt(False, "--fix-aspect", help="Force fx = fy."),
     max_view_error: float = Opt(None, help="Drop views above this RMS (px) and recalibrate."),
     skip_bad: bool = Opt(False, "--skip-bad", help="Skip unreadable images, a warning each."),
@@ -104,7 +126,7 @@ def calibrate(
 
     options = CalibrateOptions(
         tuple(Path(p) for p in images or ()), demo, term.parse_board(board, "--board"), square, out,
-        fix_aspect, max_view_error, skip_bad, force,
+        fix_aspect, max_view_error, skip_bad, force, format,
     )  # fmt: skip
     with progress(json_out) as view:
         report = action(options, view)
@@ -174,14 +196,18 @@ def dataset_fetch(
 @dataset_app.command(
     "import",
     epilog="Examples:\n\n  quadavoid dataset import ../shared/datasets/middlebury_templeRing"
-    " --out temple\n\n  quadavoid dataset import photos/ --camera camera.yaml --out corridor",
+    " --out temple\n\n  quadavoid dataset import photos/ --camera camera.yaml --out corridor\n\n"
+    "  quadavoid dataset import flight.mp4 --camera camera.yaml --every 5 --out flight",
 )
 @cli_errors({"source": "SOURCE"})
 def dataset_import(
-    source: Path = Arg(..., help="A dataset folder in any known layout."),
+    source: Path = Arg(..., help="A dataset folder in any known layout, or a video file."),
     out: Path = Opt(..., "--out", "-o", help="Folder to write the normalized scene."),
     format: str = format_opt(),
     camera: Path = camera_opt(),
+    start: int = start_opt(),
+    end: int = end_opt(),
+    every: int = every_opt(),
     json_out: bool = json_opt(),
     force: bool = force_opt(),
 ) -> None:
@@ -189,7 +215,8 @@ def dataset_import(
     from quadavoid.datasets.actions import ImportOptions, import_scene
 
     with progress(json_out) as view:
-        report = import_scene(ImportOptions(source, out, format, camera, force), view)
+        video = video_frames(start, end, every)
+        report = import_scene(ImportOptions(source, out, format, camera, force, video), view)
     if json_out:
         return print_json(report.to_dict())
     console.print(f"wrote {out}: {report.frames} frames from {report.source_format} ({source})")
@@ -198,13 +225,14 @@ def dataset_import(
 @dataset_app.command(
     "synth",
     epilog="Examples:\n\n  quadavoid dataset synth --scene demo --out demo_scene\n\n"
-    "  quadavoid dataset synth --scene my_world.toml --frames 80 --noise 0 --out clean",
+    "  quadavoid dataset synth --scene my_world.toml --count 80 --noise 0 --out clean",
 )
-@cli_errors({"noise_sigma": "--noise", "blur_sigma": "--blur"})
+@cli_errors({"noise_sigma": "--noise", "blur_sigma": "--blur", "frames": "--count"})
 def dataset_synth(
     out: Path = Opt(..., "--out", "-o", help="Folder to write the scene."),
     scene: str = Opt("demo", help="Built-in scene name or a .toml scene file."),
-    frames: int = Opt(None, help="Frames along the path (default: the file's)."),
+    count: int = Opt(None, help="Number of frames along the path (default: the file's)."),
+    frames: int = Opt(None, hidden=True),  # the old name of --count, still read
     noise: float = Opt(1.5, help="Pixel noise sigma, grey levels."),
     blur: float = Opt(0.0, help="Gaussian blur sigma, pixels."),
     seed: int = Opt(0, help="Seed of the pixel noise."),
@@ -215,7 +243,8 @@ def dataset_synth(
     from quadavoid.datasets.actions import SynthOptions, synth
 
     with progress(json_out) as view:
-        report = synth(SynthOptions(out, scene, frames, noise, blur, seed, force), view)
+        count = count if frames is None else frames
+        report = synth(SynthOptions(out, scene, count, noise, blur, seed, force), view)
     if json_out:
         return print_json(report.to_dict())
     console.print(f"wrote {out}: {report.frames} frames ({report.description})")
@@ -280,12 +309,17 @@ def dataset_verify(
 )  # fmt: skip
 def fly(
     out: Path = Opt(Path("flight"), "--out", "-o", help="Folder for flight.json and the rest."),
-    scene: str = Opt("demo", help="Built-in scene, a .toml scene file or a folder of frames."),
+    scene: str = Opt("demo", help="Built-in scene, .toml scene file, frames folder or video."),
+    camera: Path = camera_opt(),
+    start: int = start_opt(),
+    end: int = end_opt(),
+    every: int = every_opt(),
     vision: str = Opt(None, help="render, points or oracle (default render; real: points)."),
     controller: str = Opt(
         "fuzzy", help="fuzzy (the paper's), fuzzy-plus, vfh (VFH+), potential or none."
     ),
-    plot: bool = Opt(False, "--plot", help="Also trajectory.png: our Fig. 10."),
+    plot: bool = Opt(False, "--plot", help="Also trajectory.png (or .svg, .pdf): our Fig. 10."),
+    figure_format: str = Opt("png", "--figure-format", help="png, svg or pdf."),
     rerun: Path = Opt(None, "--rerun", help="Save a rerun recording (.rrd)."),
     wind: str = Opt("none", help="Wind model: none, constant or gusts."),
     wind_speed: float = Opt(1.0, help="Mean wind along +x (constant) or gust σ, m/s."),
@@ -314,7 +348,8 @@ def fly(
         scene, out, vision, controller, Wind.from_kind(wind, wind_speed, seed), seed,
         cruise_speed, camera_rate, timeout, term.parse_pair(frames, "--frames"), baseline,
         goal_distance, goal_xyz, plot, rerun, force, start_frame=start_frame,
-        goal_frame=goal_frame, correspondences=correspondences,
+        goal_frame=goal_frame, correspondences=correspondences, camera=camera,
+        video=video_frames(start, end, every), figure_format=figure_format,
     )  # fmt: skip
     with progress(json_out) as view:
         report = action(options, view)
@@ -361,6 +396,7 @@ def campaign(
     ),
     real: Path = Opt(None, help="Real campaign in this sequence model (reconstruct output)."),
     flights: int = Opt(30, help="Real campaign: number of blocked missions."),
+    figure_format: str = Opt("png", "--figure-format", help="png, svg or pdf."),
     json_out: bool = json_opt(),
     force: bool = force_opt(),
 ) -> None:
@@ -379,7 +415,7 @@ def campaign(
     folder = out or resume
     options = CampaignOptions(
         folder, scenes, seed, vision, workers, cluster, distribution, term.parse_names(controllers),
-        resume is not None, force, real=real, flights=flights,
+        resume is not None, force, real=real, flights=flights, figure_format=figure_format,
     )  # fmt: skip
     try:
         with progress(json_out) as view:
@@ -428,6 +464,7 @@ def fuzzy(
     eval_spec: str = Opt(None, "--eval", help="Both engines at 'd=METRES,theta=DEGREES'."),
     turn: str = Opt("right", help="Turn of --eval and --surface: right or left."),
     plot: Path = Opt(None, "--plot", help="Folder for Fig. 5-8 and the control surfaces."),
+    figure_format: str = Opt("png", "--figure-format", help="png, svg or pdf."),
     surface: Path = Opt(None, help="Write the d × θ surface as a CSV grid."),
     json_out: bool = json_opt(),
     force: bool = force_opt(),
@@ -445,7 +482,7 @@ def fuzzy(
             eval_spec, "--eval", ("d", "theta"), "d=METRES,theta=DEGREES"
         )
         point = (values["d"], values["theta"])
-    report = action(FuzzyOptions(rules, point, turn, plot, surface, force))
+    report = action(FuzzyOptions(rules, point, turn, plot, surface, force, figure_format))
     if json_out:
         return print_json(report.to_dict())
     for t, lines in (report.rules or {}).items():
@@ -464,9 +501,9 @@ def fuzzy(
 
 @app.command(
     epilog="Examples:\n\n  quadavoid reconstruct ../shared/datasets/kitti_odometry_07_frames"
-    "0000-0059 --out rec/\n\n  quadavoid reconstruct corridor/ --camera camera.yaml --pairs 0:1"
+    "0000-0059 --out rec/\n\n  quadavoid reconstruct corridor/ --camera camera.yaml --frames 0:1"
     " --baseline 0.3 --attitude 0,0,45 --position 0,0,1.5 --out rec/\n\n"
-    "  quadavoid reconstruct scene/ --pairs all --step 5 --method paper --check pycolmap --json"
+    "  quadavoid reconstruct scene/ --frames all --step 5 --method paper --check pycolmap --json"
     "\n\nOutputs in --out: reconstruction.json; per pair pairs/I_J/points.ply, points_base.ply"
     " (Eq. 6) and a COLMAP text model. --mode sequence: sparse/, points.ply, trajectory.tum, "
     "sequence.json. Exit code 0 when a pair (or frame) succeeded, 1 when none did, 2 on bad input.",
@@ -474,12 +511,16 @@ def fuzzy(
 @cli_errors(
     {"scene": "SCENE", "out_dir": "--out", "rerun_path": "--rerun", "baseline_m": "--baseline",
      "attitude_deg": "--attitude", "position_m": "--position", "max_error_px": "--max-error",
-     "min_confidence": "--min-confidence"}
+     "min_confidence": "--min-confidence", "pairs": "--frames", "all_pairs": "--frames"}
 )  # fmt: skip
 def reconstruct(
-    scene: Path = Arg(..., help="A folder of images (with --camera) or a dataset folder."),
+    scene: Path = Arg(..., help="A dataset folder, or images or a video (with --camera)."),
     camera: Path = camera_opt(),
-    pairs: str = Opt("consecutive", help="consecutive, all, or pairs I:J[,I:J...]."),
+    start: int = start_opt(),
+    end: int = end_opt(),
+    every: int = every_opt(),
+    frames: str = Opt(None, help="Pairs: consecutive (default), all, or I:J[,I:J...]."),
+    pairs: str = Opt(None, hidden=True),  # the old name of --frames, still read
     step: int = Opt(1, help="Use every K-th frame."),
     method: str = Opt("refined", help="paper (Eq. 1-4 only) or refined (+ LO, refinement)."),
     baseline: float = Opt(None, help="Distance between the camera centres, m (no truth)."),
@@ -506,9 +547,13 @@ def reconstruct(
     from quadavoid.recon.actions import ReconstructOptions
     from quadavoid.recon.actions import reconstruct as action
 
+    if frames is not None and pairs is not None:
+        raise fail("give --frames only (--pairs is its old name)", json_out=json_out)
+    flag, pairs = ("--frames", frames) if pairs is None else ("--pairs", pairs)
+    pairs = pairs or "consecutive"
     chosen = None
     if pairs not in ("consecutive", "all"):
-        chosen = tuple(term.parse_pair(p, "--pairs") for p in pairs.split(","))
+        chosen = tuple(term.parse_pair(p, flag) for p in pairs.split(","))
     options = ReconstructOptions(
         scene, camera, chosen, pairs == "all", step,
         TwoViewOptions(method=method, max_error_px=max_error, seed=seed,
@@ -518,6 +563,7 @@ def reconstruct(
         baseline, term.parse_floats(attitude, "--attitude"),
         term.parse_floats(position, "--position"),
         check, settings.verbose, out, rerun, force, mode, overlap,
+        video_frames(start, end, every),
     )  # fmt: skip
     with progress(json_out) as view:
         report = action(options, view)

@@ -9,10 +9,12 @@
   timestamps become seconds; ``T_BS`` (camera-to-body) is kept as ``T_body_from_cam``.
 * ``folder``: images + ``--camera camera.yaml``.
 * ``quadavoid``: ``scene.json``, ``images/``, ``camera.yaml``: the project's own layout.
+* ``video``: a video file + ``--camera`` (``quadavoid.datasets.video``).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 from collections.abc import Callable
@@ -27,7 +29,7 @@ from quadavoid.calib import (
     camera_from_kitti_calib,
     images_in,
     is_image_file,
-    read_camera_yaml,
+    read_camera,
     read_euroc_sensor,
     read_middlebury_par,
 )
@@ -38,6 +40,7 @@ from quadavoid.datasets.scene import (
     Scene,
     image_size,
 )
+from quadavoid.datasets.video import VideoFrames, read_video
 from quadavoid.datasets.world import Obstacle
 from quadavoid.frames import invert_pose, pose_matrix
 
@@ -296,7 +299,7 @@ def read_folder(root: Path, camera: Camera | None = None) -> Scene:
 
 def _read_camera(path: Path) -> Camera:
     try:
-        return read_camera_yaml(path)
+        return read_camera(path)
     except CalibrationError as exc:
         raise DatasetError(str(exc)) from exc
 
@@ -422,28 +425,44 @@ def load_scene(
     path: str | os.PathLike[str],
     format: str | None = None,
     camera: Camera | str | os.PathLike[str] | None = None,
+    video: VideoFrames | None = None,
 ) -> Scene:
     """Read the scene at ``path``, auto-detecting its layout unless ``format`` names one.
 
     Args:
-        path: the dataset's folder.
+        path: the dataset's folder, or a video file.
         format: one of ``READERS`` to force a reader.
-        camera: a Camera or a camera YAML path that replaces the dataset's own calibration
+        camera: a Camera or a camera file (any format ``quadavoid.calib.read_camera`` reads)
+            that replaces the dataset's own calibration
             (required for a plain image folder without ``camera.yaml``).
+        video: which frames (start, end, every) make the scene, of a video file (``path`` a
+            file OpenCV's FFmpeg backend reads) or of a folder's frames; None: all of them.
     Raises:
-        DatasetError: missing or empty folder, unknown layout, unreadable calibration, pose
-            files of the wrong length or with non-finite values, mismatched image sizes.
+        DatasetError: missing or empty folder, unknown layout, unreadable video, unreadable
+            calibration, pose files of the wrong length or with non-finite values, mismatched
+            image sizes.
     """
     root = Path(path)
     if not root.exists():
         raise DatasetError(f"scene folder not found: {root}")
+    cam = _read_camera(Path(camera)) if isinstance(camera, str | os.PathLike) else camera
     if not root.is_dir():
-        raise DatasetError(f"{root} is not a folder")
+        if format not in (None, "video"):
+            raise DatasetError(f"{root} is not a folder (format {format} reads folders)")
+        return read_video(root, cam, video)
     if not any(root.iterdir()):
         raise DatasetError(f"scene folder {root} is empty")
     if format is None:
         format = detect_format(root)
     if format not in READERS:
         raise DatasetError(f"unknown format {format!r}; known formats: {', '.join(READERS)}")
-    cam = _read_camera(Path(camera)) if isinstance(camera, str | os.PathLike) else camera
-    return READERS[format](root, cam)
+    scene = READERS[format](root, cam)
+    if video is None or video.is_default:
+        return scene
+    chosen = scene.frames[video.start : video.end : video.every]
+    if not chosen:
+        raise DatasetError(
+            f"{root} has {len(scene)} frames; start {video.start}, end {video.end}, every "
+            f"{video.every} chose none"
+        )
+    return dataclasses.replace(scene, frames=chosen)

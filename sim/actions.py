@@ -25,6 +25,7 @@ from quadavoid.datasets.sequence_world import MissionOptions
 from quadavoid.datasets.world import World, load_world
 from quadavoid.errors import OptionsError
 from quadavoid.fileio import atomic_path, staged_dir
+from quadavoid.palette import FIGURE_FORMATS
 from quadavoid.sim.campaign import run_campaign, run_campaign_folder
 from quadavoid.sim.controllers import CAMPAIGN_CONTROLLERS, check_controller_name
 from quadavoid.sim.executors import ExecutorOptions
@@ -78,6 +79,9 @@ class FlyOptions:
     goal_frame: int | None = None
     # Render vision's correspondences: "klt" (tracked keypoints) or "sift" (matched descriptors)
     correspondences: str = "klt"
+    camera: Path | None = None  # real scenes: a camera file replacing (or supplying) the scene's
+    video: Any = None  # a video scene: datasets.VideoFrames (start, end, every); None: all
+    figure_format: str = "png"  # of the plot: png, svg or pdf (trajectory.<format>)
 
     def __post_init__(self) -> None:
         for name in ("start_frame", "goal_frame"):
@@ -99,6 +103,18 @@ class FlyOptions:
             _positive(name, getattr(self, name))
         check_real_inputs(self.frames, self.baseline_m, self.goal_distance_m, self.goal)
         RenderVisionOptions(correspondences=self.correspondences)  # checks the name
+        if self.figure_format not in FIGURE_FORMATS:
+            raise OptionsError(
+                "figure_format",
+                f"must be one of {', '.join(FIGURE_FORMATS)}, got {self.figure_format!r}",
+            )
+        if self.camera is not None and not isinstance(self.camera, Path):
+            raise OptionsError("camera", f"must be a Path, got {self.camera!r}")
+        if self.video is not None:
+            from quadavoid.datasets.video import VideoFrames
+
+            if not isinstance(self.video, VideoFrames):
+                raise OptionsError("video", f"must be VideoFrames or None, got {self.video!r}")
         if self.out is None:
             for name in ("plot", "rerun"):
                 if getattr(self, name):
@@ -106,8 +122,9 @@ class FlyOptions:
 
     @property
     def real_scene(self) -> bool:
-        """Whether ``scene`` is a folder of real frames (else a synthetic scene)."""
-        return Path(self.scene).is_dir()
+        """Whether ``scene`` is a folder of real frames or a video (else a synthetic scene)."""
+        p = Path(self.scene)
+        return p.is_dir() or (p.is_file() and p.suffix.lower() != ".toml")
 
     @property
     def sequence_model(self) -> bool:
@@ -182,11 +199,13 @@ def fly_world_of(options: FlyOptions, progress: Progress | None = None) -> World
             baseline_m=options.baseline_m,
             goal_distance_m=options.goal_distance_m,
             goal=options.goal,
+            camera=options.camera,
+            video=options.video,
         )
         if progress is not None:
             progress("reconstructing", 1, 1)
         return world
-    for name in ("goal", "baseline_m"):
+    for name in ("goal", "baseline_m", "camera", "video"):
         if getattr(options, name) is not None:
             raise OptionsError(
                 name, "applies to a real scene folder only (a synthetic scene's is in its file)"
@@ -246,6 +265,7 @@ def fly(options: FlyOptions, progress: Progress | None = None) -> FlyReport:
                 rerun_path=rerun_tmp,
                 force=True,
                 published=lambda p: _final_path(p, final),
+                figure_format=options.figure_format,
             )
     return FlyReport(flight, written)
 
@@ -285,7 +305,14 @@ class CampaignOptions:
     flights: int = 30
     mission: MissionOptions = field(default_factory=MissionOptions)  # how missions are drawn
 
+    figure_format: str = "png"  # of the plot: png, svg or pdf (campaign.<format>)
+
     def __post_init__(self) -> None:
+        if self.figure_format not in FIGURE_FORMATS:
+            raise OptionsError(
+                "figure_format",
+                f"must be one of {', '.join(FIGURE_FORMATS)}, got {self.figure_format!r}",
+            )
         if isinstance(self.flights, bool) or not isinstance(self.flights, int) or self.flights < 1:
             raise OptionsError("flights", f"must be an integer ≥ 1, got {self.flights!r}")
         if self.real is not None and self.resume:
@@ -366,7 +393,12 @@ def campaign(options: CampaignOptions, progress: Progress | None = None) -> Camp
         result = run_campaign(options.scenes, **common)
         return CampaignReport(result, {})
     result = run_campaign_folder(
-        options.out, options.scenes, resume=options.resume, force=options.force, **common
+        options.out,
+        options.scenes,
+        resume=options.resume,
+        force=options.force,
+        figure_format=options.figure_format,
+        **common,
     )
     return CampaignReport(result, dict(result.outputs))
 
