@@ -454,16 +454,15 @@ def campaign(
 @app.command(
     epilog="Examples:\n\n  quadavoid fuzzy --rules\n\n"
     "  quadavoid fuzzy --eval d=3.0,theta=20 --turn right --json\n\n"
-    "  quadavoid fuzzy --plot figs/ --surface surface.csv --turn left",
+    "  quadavoid fuzzy --plot --out figs/ --surface surface.csv --turn left",
 )
-@cli_errors(
-    {"rules": "--rules/--eval/--plot/--surface", "evaluate": "--eval", "plot_dir": "--plot"}
-)
+@cli_errors({"rules": "--rules/--eval/--plot/--surface", "evaluate": "--eval", "plot_dir": "--out"})
 def fuzzy(
     rules: bool = Opt(False, "--rules", help="Print the rule tables."),
     eval_spec: str = Opt(None, "--eval", help="Both engines at 'd=METRES,theta=DEGREES'."),
     turn: str = Opt("right", help="Turn of --eval and --surface: right or left."),
-    plot: Path = Opt(None, "--plot", help="Folder for Fig. 5-8 and the control surfaces."),
+    plot: bool = Opt(False, "--plot", help="Write Fig. 5-8 and the control surfaces to --out."),
+    out: Path = Opt(Path("figures"), "--out", "-o", help="Folder for the figures (--plot)."),
     figure_format: str = Opt("png", "--figure-format", help="png, svg or pdf."),
     surface: Path = Opt(None, help="Write the d × θ surface as a CSV grid."),
     json_out: bool = json_opt(),
@@ -482,7 +481,8 @@ def fuzzy(
             eval_spec, "--eval", ("d", "theta"), "d=METRES,theta=DEGREES"
         )
         point = (values["d"], values["theta"])
-    report = action(FuzzyOptions(rules, point, turn, plot, surface, force, figure_format))
+    plot_dir = out if plot else None
+    report = action(FuzzyOptions(rules, point, turn, plot_dir, surface, force, figure_format))
     if json_out:
         return print_json(report.to_dict())
     for t, lines in (report.rules or {}).items():

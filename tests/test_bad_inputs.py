@@ -445,8 +445,8 @@ CASES: list[tuple[str, list[str]]] = [
     ("fuzzy-eval-nan", ["fuzzy", "--eval", "d=nan,theta=1"]),
     ("fuzzy-eval-inf", ["fuzzy", "--eval", "d=3,theta=inf"]),
     ("fuzzy-turn-unknown", ["fuzzy", "--eval", "d=3,theta=10", "--turn", "up"]),
-    ("fuzzy-plot-is-file", ["fuzzy", "--plot", "{file}"]),
-    ("fuzzy-plot-in-proc", ["fuzzy", "--plot", "/proc/quadavoid/figs"]),
+    ("fuzzy-plot-is-file", ["fuzzy", "--plot", "--out", "{file}"]),
+    ("fuzzy-plot-in-proc", ["fuzzy", "--plot", "--out", "/proc/quadavoid/figs"]),
     ("fuzzy-surface-in-proc", ["fuzzy", "--surface", "/proc/quadavoid/s.csv"]),
     ("fuzzy-surface-exists", ["fuzzy", "--surface", "{file}"]),
     # --- reconstruct ----------------------------------------------------------------------

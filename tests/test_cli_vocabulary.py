@@ -17,13 +17,13 @@ runner = CliRunner()
 
 
 @pytest.fixture(scope="module")
-def two_frames(tmp_path_factory):
+def demo_frames(tmp_path_factory):
     out = tmp_path_factory.mktemp("v") / "scene"
     result = runner.invoke(
-        app, ["dataset", "synth", "--scene", "demo", "--count", "2", "--out", str(out), "--json"]
+        app, ["dataset", "synth", "--scene", "demo", "--count", "8", "--out", str(out), "--json"]
     )
     assert result.exit_code == 0, result.stderr
-    assert json.loads(result.stdout)["frames"] == 2
+    assert json.loads(result.stdout)["frames"] == 8
     return out
 
 
@@ -37,16 +37,18 @@ def test_synth_reads_its_old_frames_flag(tmp_path):
 
 
 @pytest.mark.slow
-def test_reconstruct_frames_and_its_old_pairs_flag_agree(two_frames):
-    new = runner.invoke(app, ["reconstruct", str(two_frames), "--frames", "0:1", "--json"])
-    old = runner.invoke(app, ["reconstruct", str(two_frames), "--pairs", "0:1", "--json"])
+def test_reconstruct_frames_and_its_old_pairs_flag_agree(demo_frames):
+    new = runner.invoke(app, ["reconstruct", str(demo_frames), "--frames", "0:1", "--json"])
+    old = runner.invoke(app, ["reconstruct", str(demo_frames), "--pairs", "0:1", "--json"])
     assert new.exit_code == old.exit_code == 0, new.stderr + old.stderr
     a, b = json.loads(new.stdout)["pairs"], json.loads(old.stdout)["pairs"]
     assert [(p["i"], p["j"]) for p in a] == [(0, 1)]
     assert a[0]["R_cam2_from_cam1"] == b[0]["R_cam2_from_cam1"]
-    both = runner.invoke(app, ["reconstruct", str(two_frames), "--frames", "0:1", "--pairs", "0:1"])
+    both = runner.invoke(
+        app, ["reconstruct", str(demo_frames), "--frames", "0:1", "--pairs", "0:1"]
+    )
     assert both.exit_code == 2 and "--frames only" in both.stderr
-    bad = runner.invoke(app, ["reconstruct", str(two_frames), "--frames", "1:0"])
+    bad = runner.invoke(app, ["reconstruct", str(demo_frames), "--frames", "1:0"])
     assert bad.exit_code == 2 and "--frames expects I:J" in bad.stderr
 
 
@@ -62,7 +64,7 @@ def test_help_shows_the_new_names_only():
 
 
 def test_figure_format_is_checked():
-    result = runner.invoke(app, ["fuzzy", "--plot", "figs", "--figure-format", "gif"])
+    result = runner.invoke(app, ["fuzzy", "--plot", "--out", "figs", "--figure-format", "gif"])
     assert result.exit_code == 2 and "--figure-format must be one of png, svg, pdf" in result.stderr
 
 
@@ -91,3 +93,33 @@ def test_shell_completion_completes_commands_and_options():
     assert options == ["--frames"]  # not the hidden --pairs
     shown = runner.invoke(app, ["--show-completion", "bash"])
     assert shown.exit_code == 0 and "_QUADAVOID_COMPLETE=complete_bash" in shown.stdout
+
+
+def _all_commands(group, prefix=()):
+    import click
+
+    for name, cmd in group.commands.items():
+        if isinstance(cmd, click.Group):
+            yield from _all_commands(cmd, (*prefix, name))
+        else:
+            yield (*prefix, name), cmd
+
+
+def test_plot_is_a_flag_and_figures_go_to_out_everywhere():
+    import typer
+
+    seen = []
+    for name, cmd in _all_commands(typer.main.get_command(app)):
+        params = {opt: p for p in cmd.params for opt in getattr(p, "opts", [])}
+        if "--plot" in params:
+            seen.append(name)
+            assert params["--plot"].is_flag, f"{' '.join(name)}: --plot should be a flag"
+            assert "--out" in params, f"{' '.join(name)}: --plot writes into --out"
+    assert ("fly",) in seen and ("fuzzy",) in seen
+
+
+def test_fuzzy_plot_writes_into_out(tmp_path):
+    out = tmp_path / "figs"
+    result = runner.invoke(app, ["fuzzy", "--plot", "--out", str(out), "--json"])
+    assert result.exit_code == 0, result.stderr
+    assert (out / "fig5_distance.png").read_bytes()[:4] == b"\x89PNG"

@@ -46,7 +46,9 @@ def test_rules_table_prints_if_then():
 def test_plot_and_surface_write_files_and_respect_force(tmp_path):
     out = tmp_path / "figs"
     csv = tmp_path / "surface.csv"
-    result = runner.invoke(app, ["fuzzy", "--plot", str(out), "--surface", str(csv), "--json"])
+    result = runner.invoke(
+        app, ["fuzzy", "--plot", "--out", str(out), "--surface", str(csv), "--json"]
+    )
     assert result.exit_code == 0, result.output
     names = sorted(p.name for p in out.iterdir())
     assert names == [
@@ -63,9 +65,9 @@ def test_plot_and_surface_write_files_and_respect_force(tmp_path):
     assert grid.shape == (361, 152)  # θ rows × (θ column + 151 distances)
     row0 = grid[grid[:, 0] == 0.0][0]
     assert row0[1] == pytest.approx(-75.0)  # θ = 0, d = 0 → GR's centroid
-    again = runner.invoke(app, ["fuzzy", "--plot", str(out)])
+    again = runner.invoke(app, ["fuzzy", "--plot", "--out", str(out)])
     assert again.exit_code == 2 and "--force" in again.stderr
-    assert runner.invoke(app, ["fuzzy", "--plot", str(out), "--force"]).exit_code == 0
+    assert runner.invoke(app, ["fuzzy", "--plot", "--out", str(out), "--force"]).exit_code == 0
 
 
 @pytest.mark.parametrize(
