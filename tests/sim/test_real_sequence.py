@@ -7,7 +7,10 @@ run takes minutes (KITTI's 60 frames), later runs read the COLMAP model back.
 from __future__ import annotations
 
 import dataclasses
+import fcntl
 import math
+import os
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -28,12 +31,20 @@ def _cached_model(request, name: str, dataset_dir: Path, frames: int | None = No
     from quadavoid.datasets.readers import load_scene
     from quadavoid.recon.sfm import SequenceOptions, reconstruct_sequence_model
 
-    folder = Path(request.config.cache.mkdir(f"real_model_{name}"))
-    if not (folder / "sparse" / "cameras.bin").is_file():
-        scene = load_scene(dataset_dir)
-        if frames is not None:
-            scene = dataclasses.replace(scene, frames=scene.frames[:frames])
-        reconstruct_sequence_model(scene, options=SequenceOptions(out_dir=folder, force=True))
+    cache = getattr(request.config, "cache", None)  # absent under -p no:cacheprovider
+    if cache is not None:
+        folder = Path(cache.mkdir(f"real_model_{name}"))
+    else:
+        folder = Path(tempfile.gettempdir()) / f"quadavoid-tests-{os.getuid()}" / name
+        folder.mkdir(parents=True, exist_ok=True)
+    # pytest-xdist workers share the folder: the first one reconstructs, the others wait.
+    with open(folder.parent / f".{folder.name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not (folder / "sparse" / "cameras.bin").is_file():
+            scene = load_scene(dataset_dir)
+            if frames is not None:
+                scene = dataclasses.replace(scene, frames=scene.frames[:frames])
+            reconstruct_sequence_model(scene, options=SequenceOptions(out_dir=folder, force=True))
     return folder
 
 
