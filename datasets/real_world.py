@@ -54,6 +54,14 @@ class CloudWorld:
         object.__setattr__(self, "cloud", cloud)
         object.__setattr__(self, "tree", cKDTree(cloud))
 
+    def flight_metrics(self, positions: np.ndarray, dt: float) -> dict[str, Any]:
+        """What flight.json adds for this world: how sure the pair's pose was."""
+        return {
+            k: self.info[k]
+            for k in ("pose_status", "pose_confidence", "pose_reason")
+            if k in self.info
+        }
+
     @property
     def has_geometry(self) -> bool:
         return len(self.cloud) > 0
@@ -121,13 +129,12 @@ def real_world(
         )
     except ReconstructionError as exc:
         raise DatasetError(f"frames ({i}, {j}) do not reconstruct: {exc}") from exc
-    if result.status == "uncertain":
-        # a cloud from a pose that may be degrees wrong would put obstacles where none are
-        raise DatasetError(
-            f"frames ({i}, {j}): the pose is too uncertain to fly on ({result.reason}); "
-            "choose another pair"
-        )
-    if not result.ok:
+    # An uncertain pose (recon.confidence) is flown, not refused: the first pair of a drive
+    # is often uncertain only because a homography explains most matches (the road ahead),
+    # which weakens the translation direction, not the rotation. flight.json says so
+    # (pose_status, pose_confidence, pose_reason), so a result on such a cloud is never
+    # mistaken for one on a certain pose.
+    if not result.has_pose:
         raise DatasetError(f"frames ({i}, {j}) do not reconstruct: {result.reason}")
     X1 = result.points_in_cam1 * (baseline_m / np.linalg.norm(result.t_cam2_from_cam1))
     start = np.array([0.0, 0.0, FLIGHT_HEIGHT_M])
@@ -146,6 +153,11 @@ def real_world(
             "baseline_m": baseline_m,
             "points": len(cloud),
             "inliers": int(result.inlier_mask.sum()),
+            "pose_status": result.status,
+            "pose_confidence": None
+            if result.assessment is None
+            else float(result.assessment.confidence),
+            "pose_reason": result.reason,
         },
     )
 

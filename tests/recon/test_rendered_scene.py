@@ -50,10 +50,11 @@ def test_rendered_demo_scene_pose_and_depth(rendered):
     sc = rendered
     pairs = [(i, i + 1) for i in range(0, len(sc) - 1, 3)]  # 13 pairs along the path
     rep = reconstruct_sequence(sc.image, sc.names, sc.camera, pairs, T_world_from_cam=sc.poses)
-    ok = [p for p in rep.pairs if p.result.ok]
+    ok = [p for p in rep.pairs if p.result.has_pose]  # ok, or uncertain (a weaker geometry)
     # one pair looks at a textureless obstacle face from close by: no matches, reported failed
     assert len(ok) >= len(pairs) - 1
-    assert all(p.result.reason.startswith("too few") for p in rep.pairs if not p.result.ok)
+    assert all(p.result.reason.startswith("too few") for p in rep.pairs if not p.result.has_pose)
+    assert sum(p.result.ok for p in rep.pairs) >= len(pairs) // 2  # most are certain
     rot = [p.rot_err_deg for p in ok]
     trans = [p.trans_dir_err_deg for p in ok]
     assert np.median(rot) < 0.05  # measured 0.013°

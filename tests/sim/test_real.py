@@ -20,11 +20,11 @@ pytestmark = pytest.mark.data
 def test_middlebury_temple_is_avoided(dataset):
     # templeRing's cameras are 3 cm apart around a 15 cm temple: --baseline 2 m scales the
     # cloud up to a 10 m obstacle, which the straight line to the goal runs into.
-    # (0, 2), 15° apart, is 1.2° wrong with a calibrated σ of 0.9°: refused as uncertain
-    with pytest.raises(DatasetError, match="too uncertain"):
-        real_world(dataset("middlebury_templeRing"), (0, 2), baseline_m=2.0)
+    # (0, 2), 15° apart, is 1.2° wrong with a calibrated σ of 0.9°: flown, but flagged
+    wide = real_world(dataset("middlebury_templeRing"), (0, 2), baseline_m=2.0)
+    assert wide.info["pose_status"] == "uncertain" and wide.info["pose_confidence"] < 0.5
     world = real_world(dataset("middlebury_templeRing"), (0, 1), baseline_m=2.0)
-    assert world.info["points"] > 100
+    assert world.info["points"] > 100 and world.info["pose_status"] == "ok"
     straight = fly_world(world, LoopOptions(vision="oracle", controller="none")).summary()
     assert straight["collision"]
     s = fly_world(world, LoopOptions(vision="points")).summary()
@@ -88,7 +88,7 @@ def test_fly_cli_on_a_real_scene(dataset, tmp_path):
             "--scene",
             str(dataset("middlebury_templeRing")),
             "--frames",
-            "0:2",
+            "0:1",
             "--baseline",
             "2",
             "--out",
