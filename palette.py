@@ -39,6 +39,18 @@ def controller_colour(name: str, names: list[str] | tuple[str, ...] = ()) -> str
     return _SPARE[k % len(_SPARE)]
 
 
+def check_figure_format(options: Any) -> None:
+    """Raise OptionsError (field ``figure_format``) unless ``options.figure_format`` is one of
+    :data:`FIGURE_FORMATS`."""
+    from quadavoid.errors import OptionsError
+
+    value = options.figure_format
+    if value not in FIGURE_FORMATS:
+        raise OptionsError(
+            "figure_format", f"must be one of {', '.join(FIGURE_FORMATS)}, got {value!r}"
+        )
+
+
 def save_figure(fig: Any, path: str | Path, format: str = "png") -> None:
     """Save a matplotlib figure as ``format`` (PNG at :data:`PNG_DPI`, or vector SVG/PDF)."""
     if format not in FIGURE_FORMATS:

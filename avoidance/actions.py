@@ -13,7 +13,7 @@ from typing import Any
 
 from quadavoid.errors import InputError, OptionsError
 from quadavoid.fileio import check_writable, write_text_atomic, write_with_atomic
-from quadavoid.palette import FIGURE_FORMATS, save_figure
+from quadavoid.palette import check_figure_format, save_figure
 
 TURNS = ("right", "left")
 
@@ -31,11 +31,7 @@ class FuzzyOptions:
     figure_format: str = "png"  # png, svg or pdf (quadavoid.palette.FIGURE_FORMATS)
 
     def __post_init__(self) -> None:
-        if self.figure_format not in FIGURE_FORMATS:
-            raise OptionsError(
-                "figure_format",
-                f"must be one of {', '.join(FIGURE_FORMATS)}, got {self.figure_format!r}",
-            )
+        check_figure_format(self)
         if self.turn not in TURNS:
             raise OptionsError("turn", f"must be 'right' or 'left', got {self.turn!r}")
         if not (self.rules or self.evaluate or self.plot_dir or self.surface):

@@ -25,7 +25,7 @@ from quadavoid.datasets.sequence_world import MissionOptions
 from quadavoid.datasets.world import World, load_world
 from quadavoid.errors import OptionsError
 from quadavoid.fileio import atomic_path, staged_dir
-from quadavoid.palette import FIGURE_FORMATS
+from quadavoid.palette import check_figure_format
 from quadavoid.sim.campaign import run_campaign, run_campaign_folder
 from quadavoid.sim.controllers import CAMPAIGN_CONTROLLERS, check_controller_name
 from quadavoid.sim.executors import ExecutorOptions
@@ -103,11 +103,7 @@ class FlyOptions:
             _positive(name, getattr(self, name))
         check_real_inputs(self.frames, self.baseline_m, self.goal_distance_m, self.goal)
         RenderVisionOptions(correspondences=self.correspondences)  # checks the name
-        if self.figure_format not in FIGURE_FORMATS:
-            raise OptionsError(
-                "figure_format",
-                f"must be one of {', '.join(FIGURE_FORMATS)}, got {self.figure_format!r}",
-            )
+        check_figure_format(self)
         if self.camera is not None and not isinstance(self.camera, Path):
             raise OptionsError("camera", f"must be a Path, got {self.camera!r}")
         if self.video is not None:
@@ -308,11 +304,7 @@ class CampaignOptions:
     figure_format: str = "png"  # of the plot: png, svg or pdf (campaign.<format>)
 
     def __post_init__(self) -> None:
-        if self.figure_format not in FIGURE_FORMATS:
-            raise OptionsError(
-                "figure_format",
-                f"must be one of {', '.join(FIGURE_FORMATS)}, got {self.figure_format!r}",
-            )
+        check_figure_format(self)
         if isinstance(self.flights, bool) or not isinstance(self.flights, int) or self.flights < 1:
             raise OptionsError("flights", f"must be an integer ≥ 1, got {self.flights!r}")
         if self.real is not None and self.resume:
