@@ -550,6 +550,8 @@ def reconstruct(
     if frames is not None and pairs is not None:
         raise fail("give --frames only (--pairs is its old name)", json_out=json_out)
     flag, pairs = ("--frames", frames) if pairs is None else ("--pairs", pairs)
+    if flag == "--pairs":
+        sys.stderr.write("warning: --pairs is the old name of --frames and will go; use --frames\n")
     pairs = pairs or "consecutive"
     chosen = None
     if pairs not in ("consecutive", "all"):

@@ -41,6 +41,8 @@ def test_reconstruct_frames_and_its_old_pairs_flag_agree(demo_frames):
     new = runner.invoke(app, ["reconstruct", str(demo_frames), "--frames", "0:1", "--json"])
     old = runner.invoke(app, ["reconstruct", str(demo_frames), "--pairs", "0:1", "--json"])
     assert new.exit_code == old.exit_code == 0, new.stderr + old.stderr
+    assert "--pairs is the old name of --frames" in old.stderr
+    assert "--pairs" not in new.stderr
     a, b = json.loads(new.stdout)["pairs"], json.loads(old.stdout)["pairs"]
     assert [(p["i"], p["j"]) for p in a] == [(0, 1)]
     assert a[0]["R_cam2_from_cam1"] == b[0]["R_cam2_from_cam1"]

@@ -47,7 +47,7 @@ def test_kitti_pair_json_and_all_outputs(dataset, tmp_path):
     out, rrd = tmp_path / "rec", tmp_path / "rec" / "pair.rrd"
     result = run(
         dataset(KITTI),
-        "--pairs",
+        "--frames",
         "40:41",
         "--out",
         out,
@@ -106,9 +106,9 @@ def test_kitti_pair_json_and_all_outputs(dataset, tmp_path):
     saved = json.loads((out / "reconstruction.json").read_text())
     assert saved["pairs"][0]["R_cam2_from_cam1"] == p["R_cam2_from_cam1"]
 
-    again = run(dataset(KITTI), "--pairs", "40:41", "--out", out)
+    again = run(dataset(KITTI), "--frames", "40:41", "--out", out)
     assert_one_line_error(again, "already exists")
-    assert run(dataset(KITTI), "--pairs", "40:41", "--out", out, "--force").exit_code == 0
+    assert run(dataset(KITTI), "--frames", "40:41", "--out", out, "--force").exit_code == 0
 
 
 @pytest.mark.data
@@ -121,7 +121,7 @@ def test_plain_photo_folder_with_camera_yaml(photo_folder):
     for p in doc["pairs"]:
         assert p["scale_source"] == "baseline_m" and p["rot_err_deg"] is None
         assert np.linalg.norm(p["t_cam2_from_cam1_m"]) == pytest.approx(0.6)
-    human = run(folder, "--camera", camera, "--pairs", "all")
+    human = run(folder, "--camera", camera, "--frames", "all")
     assert human.exit_code == 0 and "3 pairs ok, 0 uncertain, 0 failed" in human.stdout
 
 
@@ -153,11 +153,11 @@ def test_bad_input_is_one_red_line(tmp_path):
         cv2.imwrite(str(folder / f"{k}.png"), rng.integers(0, 255, (60, 80), dtype=np.uint8))
     cam = tmp_path / "cam.yaml"
     write_camera_yaml(cam, camera_from_kitti_calib_like(80, 60))
-    assert_one_line_error(run(folder, "--camera", cam, "--pairs", "0:9"), "is not two frames")
+    assert_one_line_error(run(folder, "--camera", cam, "--frames", "0:9"), "is not two frames")
     assert_one_line_error(
-        run(folder, "--camera", cam, "--pairs", "1:0"), "--pairs expects I:J with 0 <= I < J"
+        run(folder, "--camera", cam, "--frames", "1:0"), "--frames expects I:J with 0 <= I < J"
     )
-    assert_one_line_error(run(folder, "--camera", cam, "--pairs", "x"), "--pairs expects I:J")
+    assert_one_line_error(run(folder, "--camera", cam, "--frames", "x"), "--frames expects I:J")
     assert_one_line_error(run(folder, "--camera", cam, "--attitude", "1,2"), "--attitude")
     assert_one_line_error(run(folder, "--camera", cam, "--method", "colmap"), "--method")
     assert_one_line_error(run(folder, "--camera", cam, "--check", "opencv"), "--check")
@@ -180,7 +180,7 @@ def test_feature_options_reach_sift_and_the_report(photo_folder):
     folder, cam = photo_folder
     docs = {}
     for octave in ("-1", "0"):
-        result = run(folder, "--camera", cam, "--pairs", "0:1", "--first-octave", octave, "--json")
+        result = run(folder, "--camera", cam, "--frames", "0:1", "--first-octave", octave, "--json")
         assert result.exit_code == 0, result.stderr
         docs[octave] = json.loads(result.stdout)
     assert docs["0"]["options"]["first_octave"] == 0
@@ -188,7 +188,7 @@ def test_feature_options_reach_sift_and_the_report(photo_folder):
     fine, coarse = docs["-1"]["pairs"][0], docs["0"]["pairs"][0]
     assert coarse["status"] == fine["status"] == "ok"
     assert coarse["num_matches"] < 0.6 * fine["num_matches"]  # octave -1's keypoints are gone
-    capped = run(folder, "--camera", cam, "--pairs", "0:1", "--max-features", "300", "--json")
+    capped = run(folder, "--camera", cam, "--frames", "0:1", "--max-features", "300", "--json")
     doc = json.loads(capped.stdout)
     assert doc["options"]["max_features"] == 300
     assert doc["pairs"][0]["num_matches"] <= 300
