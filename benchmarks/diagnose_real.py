@@ -2,7 +2,8 @@
 vehicle's vision held at that moment and what the obstacle zone made of it.
 
     python benchmarks/diagnose_real.py REC_DIR [--flights 30] [--controller fuzzy] [--only 3,7]
-        [--plan-margin M] [--lead-in L]   (MissionOptions; defaults: the campaign's)
+        [--plan-margin M] [--lead-in L] [--height H]   (MissionOptions; default: the campaign's)
+        [--zbuffer-window W]   (JudgeOptions)
 
 REC_DIR is a ``reconstruct --mode sequence`` output folder. The missions are those
 ``campaign --real REC_DIR --flights N`` draws (same seed). Per mission one line of the outcome,
@@ -28,7 +29,12 @@ from collections import Counter
 import numpy as np
 from scipy.spatial import cKDTree
 
-from quadavoid.datasets.sequence_world import MissionOptions, draw_missions, load_real_scene
+from quadavoid.datasets.sequence_world import (
+    JudgeOptions,
+    MissionOptions,
+    draw_missions,
+    load_real_scene,
+)
 from quadavoid.sim.loop import LoopOptions, fly_world
 
 
@@ -47,11 +53,7 @@ def diagnose(scene, mission, controller: str, seed: int) -> dict:
     n_vox = len(occ.tree.query_ball_point(voxel, 1.0))
     vis = scene.vision_points
     near_model = vis[cKDTree(vis).query_ball_point(voxel, 1.0)]
-    zr = (
-        f"z {near_model[:, 2].min():.2f}..{near_model[:, 2].max():.2f}"
-        if len(near_model)
-        else "-"
-    )
+    zr = f"z {near_model[:, 2].min():.2f}..{near_model[:, 2].max():.2f}" if len(near_model) else "-"
     out["lines"].append(
         f"  closest t={t[k]:.1f}s at ({p[0]:.2f}, {p[1]:.2f}, {p[2]:.2f}) clearance "
         f"{lf.clearance[k]:.2f} m; judge voxel ({voxel[0]:.2f}, {voxel[1]:.2f}, z {voxel[2]:.2f})"
@@ -95,15 +97,19 @@ def main() -> None:
     ap.add_argument("--only", default="")
     ap.add_argument("--plan-margin", type=float, default=MissionOptions.plan_margin_m)
     ap.add_argument("--lead-in", type=float, default=MissionOptions.lead_in_m)
+    ap.add_argument("--height", type=float, default=MissionOptions.flight_height_m)
+    ap.add_argument("--zbuffer-window", type=int, default=JudgeOptions.zbuffer_window)
     args = ap.parse_args()
-    scene = load_real_scene(args.rec)
+    scene = load_real_scene(args.rec, options=JudgeOptions(zbuffer_window=args.zbuffer_window))
     missions, stats = draw_missions(
         scene,
         args.flights,
         args.seed,
-        MissionOptions(plan_margin_m=args.plan_margin, lead_in_m=args.lead_in),
+        MissionOptions(
+            plan_margin_m=args.plan_margin, lead_in_m=args.lead_in, flight_height_m=args.height
+        ),
     )
-    print(f"{scene.info}\nflight height {scene.flight_height_m:.2f} m; draw {stats}")
+    print(f"{scene.info}\nflight height {missions[0].start[2]:.2f} m; draw {stats}")
     only = {int(x) for x in args.only.split(",") if x}
     tally = Counter()
     for m in missions:

@@ -68,8 +68,12 @@ class JudgeOptions:
     ground_margin_m: float = 0.3  # points lower than this above the ground are the ground
     cover_cell_m: float = 0.5  # horizontal cell of the covered region
     cover_band_m: float = 1.5  # rays to points within this of flight altitude carve free space
-    zbuffer_cell_px: int = 8  # z-buffer cell; a point is hidden behind nearer points within 3×3
-    zbuffer_slack: float = 0.1  # ... deeper than (1 + slack)·nearest + 0.5 m
+    # Occlusion among the vision points (the vehicle's camera): a z-buffer of cells this many
+    # pixels wide; a point is hidden behind the nearest point of the window × window cells
+    # around its own when deeper than (1 + slack)·nearest + 0.5 m.
+    zbuffer_cell_px: int = 8
+    zbuffer_window: int = 3
+    zbuffer_slack: float = 0.1
 
     def __post_init__(self) -> None:
         if self.vision_parity not in (0, 1):
@@ -95,6 +99,8 @@ class JudgeOptions:
             raise OptionsError("min_voxel_points", f"must be ≥ 1, got {self.min_voxel_points}")
         if self.zbuffer_cell_px < 1:
             raise OptionsError("zbuffer_cell_px", f"must be ≥ 1, got {self.zbuffer_cell_px}")
+        if self.zbuffer_window < 1 or self.zbuffer_window % 2 == 0:
+            raise OptionsError("zbuffer_window", f"must be odd and ≥ 1, got {self.zbuffer_window}")
 
 
 # ------------------------------------------------------------------------------------------
@@ -536,7 +542,7 @@ class SequenceWorld:
     def hidden(self, points: np.ndarray, seen: np.ndarray, pixels: np.ndarray,
                T_world_from_cam: np.ndarray) -> np.ndarray:  # fmt: skip
         """(N,) which of the ``seen`` points hide behind nearer seen points: a z-buffer of
-        ``zbuffer_cell_px`` cells, a point deeper than (1 + slack)·(nearest depth in the 3×3
+        ``zbuffer_cell_px`` cells, a point deeper than (1 + slack)·(nearest depth in the window
         cells around it) + 0.5 m is hidden (sparse points stand in for the surfaces)."""
         from scipy.ndimage import minimum_filter
 
@@ -553,7 +559,7 @@ class SequenceWorld:
         shape = (self.camera.height // c + 1, self.camera.width // c + 1)
         buf = np.full(shape, np.inf)
         np.minimum.at(buf, (rows, cols), z)
-        near = minimum_filter(buf, size=3, mode="constant", cval=np.inf)[rows, cols]
+        near = minimum_filter(buf, size=o.zbuffer_window, mode="constant", cval=np.inf)[rows, cols]
         out[idx] = z > near * (1.0 + o.zbuffer_slack) + 0.5
         return out
 
@@ -760,15 +766,28 @@ class MissionOptions:
     # geometry for at most this long ...
     max_blocked_m: float = 6.0
     # ... and a way round exists through covered cells at least radius + margin from the judge
-    # occupancy (a 2.6 m wide passage), no longer than this many times the straight line
-    # (8-connected grid, Dijkstra): one obstacle to go round, not a maze.
+    # occupancy, no longer than this many times the straight line (8-connected grid,
+    # Dijkstra): one obstacle to go round, not a maze. radius + margin = 2.0 m is the paper's
+    # controller's corridor half-width in the loop (sim.controllers.FuzzyOptions): going round
+    # on a way narrower than that, the zone holds a second obstacle beside the first and the
+    # vehicle slaloms between the two (a 4 m passage; 2.6 m let the draw pick gaps between
+    # parked cars where every flight turned left and right within the last 3 s before it hit).
     max_detour: float = 1.3
-    plan_margin_m: float = 1.0
+    plan_margin_m: float = 1.7
+    # The straight line is clear for this long after the start and before the goal: the vehicle
+    # has no depth before it has flown the 1 m keyframe baseline of its vision, then builds the
+    # zone over a few frames (~0.5 m) and turns with a ~3 m radius (yaw slew 0.5 rad/s at
+    # 1.5 m/s), so an obstacle nearer than 1 + 0.5 + 3 ≈ 4.5 m ahead of the start cannot be
+    # gone round by any reactive controller; symmetrically, a goal tucked right behind the
+    # obstacle leaves no room to come back to the line and stop on it.
+    lead_in_m: float = 4.5
     max_attempts: int = 20000  # random (start, goal) draws before giving up
+    # Altitude above the fitted ground the missions fly at; None: the cameras' median height.
+    flight_height_m: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("radius_m", "min_length_m", "max_length_m", "end_clearance_m",
-                     "max_blocked_m", "plan_margin_m"):  # fmt: skip
+                     "max_blocked_m", "plan_margin_m", "lead_in_m"):  # fmt: skip
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
                 raise OptionsError(name, f"must be finite and > 0, got {v!r}")
@@ -778,6 +797,13 @@ class MissionOptions:
             raise OptionsError("max_detour", f"must be > 1, got {self.max_detour}")
         if self.max_attempts < 1:
             raise OptionsError("max_attempts", f"must be ≥ 1, got {self.max_attempts}")
+        h = self.flight_height_m
+        if h is not None and not (isinstance(h, int | float) and math.isfinite(h) and h > 0):
+            raise OptionsError("flight_height_m", f"must be finite and > 0 or None, got {h!r}")
+
+    def height(self, scene: RealScene) -> float:
+        """The missions' altitude in ``scene``."""
+        return scene.flight_height_m if self.flight_height_m is None else self.flight_height_m
 
 
 @dataclass(frozen=True)
@@ -830,7 +856,7 @@ def draw_missions(
     o = options or MissionOptions()
     rng = np.random.default_rng(seed)
     cov = scene.coverage
-    z = scene.flight_height_m
+    z = o.height(scene)
     H, W = cov.free.shape
     centres_all = (
         cov.origin + (np.stack(np.meshgrid(np.arange(W), np.arange(H)), -1) + 0.5) * cov.cell_m
@@ -854,7 +880,7 @@ def draw_missions(
     graph = coo_matrix((np.r_[w, w], (np.r_[r, c], np.r_[c, r])), shape=(H * W, H * W)).tocsr()
     cand = np.flatnonzero(ends.ravel())
     stats = {"attempts": 0, "too_short_or_long": 0, "not_blocked": 0, "blocked_too_long": 0,
-             "no_way_round": 0, "end_cells": len(cand)}  # fmt: skip
+             "blocked_near_an_end": 0, "no_way_round": 0, "end_cells": len(cand)}  # fmt: skip
     missions: list[Mission] = []
     if len(cand) < 2:
         return missions, stats
@@ -873,9 +899,14 @@ def draw_missions(
         if cl.min() >= o.radius_m:
             stats["not_blocked"] += 1
             continue
-        blocked = float((cl < o.radius_m).sum() * length / max(len(cl) - 1, 1))
+        step = length / max(len(cl) - 1, 1)
+        hit = np.flatnonzero(cl < o.radius_m)
+        blocked = float(len(hit) * step)
         if blocked > o.max_blocked_m:
             stats["blocked_too_long"] += 1
+            continue
+        if min(hit[0], len(cl) - 1 - hit[-1]) * step < o.lead_in_m:
+            stats["blocked_near_an_end"] += 1
             continue
         if i not in dist_cache:
             dist_cache[i] = dijkstra(graph, indices=int(i), limit=o.max_detour * o.max_length_m)

@@ -131,6 +131,7 @@ def run_real_campaign(
     order = {c: k for k, c in enumerate(controllers)}
     rows.sort(key=lambda r: (int(r["scene"]), order[r["controller"]]))
     summary = real_summary(scene, missions, draw_stats, rows, controllers, seed, vision, flights)
+    summary["flight_height_m"] = mopt.height(scene)
     summary["wall_s"] = time.perf_counter() - tic
     result = RealCampaignResult(scene, rows, missions, summary, paths, {})
     if out is None:
@@ -182,7 +183,7 @@ def real_summary(
             "judge_frames": [int(f) for f in scene.judge_frames],
         },
         "draw": draw_stats,
-        "flight_height_m": scene.flight_height_m,
+        "flight_height_m": float(missions[0].start[2]) if missions else scene.flight_height_m,
         "controllers": per,
         "paired": paired_summary(rows, controllers),
     }

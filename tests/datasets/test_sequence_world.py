@@ -106,3 +106,57 @@ def test_judge_options_name_the_field(kwargs, field):
     with pytest.raises(OptionsError) as info:
         JudgeOptions(**kwargs)
     assert info.value.field == field
+
+
+def _box_scene(lo, hi):
+    """A RealScene holding one solid box (corners lo, hi) in a 60 × 40 m covered, seen-free
+    field: its faces sampled every 5 cm are both the vision and the judge set."""
+    from quadavoid.datasets.sequence_world import Coverage, RealScene
+
+    axes = [np.arange(a, b + 1e-9, 0.05) for a, b in zip(lo, hi, strict=True)]
+    faces = []
+    for k in range(3):
+        for v in (lo[k], hi[k]):
+            grid = np.meshgrid(*[axes[i] if i != k else np.array([v]) for i in range(3)])
+            faces.append(np.column_stack([g.ravel() for g in grid]))
+    pts = np.unique(np.concatenate(faces), axis=0)
+    opt = JudgeOptions()
+    free = np.ones((80, 120), bool)
+    cov = Coverage(np.array([-20.0, -20.0]), 0.5, free, np.zeros_like(free))
+    T = np.stack([pose_matrix(np.eye(3), np.array([x, 0.0, 1.7])) for x in (-10.0, 0.0, 10.0)])
+    K = np.array([[500.0, 0, 320], [0, 500.0, 240], [0, 0, 1]])
+    occ = VoxelOccupancy(pts, opt.voxel_m, opt.min_voxel_points)
+    cam = Camera(K, np.zeros(0), 640, 480)
+    return RealScene("box", "", cam, np.arange(3), T, np.array([0, 2]), np.array([1]), pts, pts,
+                     occ, cov, opt)  # fmt: skip
+
+
+def _box_distance(p, lo, hi):
+    """Exact distance (N,) from points (N, 3) to the solid box."""
+    gap = np.maximum(np.maximum(np.asarray(lo) - p, p - np.asarray(hi)), 0.0)
+    return np.linalg.norm(gap, axis=1)
+
+
+@pytest.mark.parametrize("height", [1.3, 1.7])
+def test_missions_are_blocked_by_the_box_and_clear_near_both_ends(height):
+    """Every drawn mission's straight line meets the true box within the vehicle radius (plus
+    the judge's voxel), and runs clear of it for lead_in_m after the start and before the goal;
+    both ends lie end_clearance_m from it, at the asked altitude."""
+    from quadavoid.datasets.sequence_world import MissionOptions, draw_missions
+
+    lo, hi = (0.0, -1.0, 0.3), (2.0, 1.0, 2.5)
+    scene = _box_scene(lo, hi)
+    o = MissionOptions(flight_height_m=height, min_length_m=8.0, max_length_m=20.0)
+    missions, stats = draw_missions(scene, 12, seed=3, options=o)
+    assert len(missions) == 12, stats
+    assert stats["blocked_near_an_end"] > 0  # the rule refused candidates here
+    for m in missions:
+        assert m.start[2] == m.goal[2] == height
+        s = np.linspace(0.0, 1.0, int(m.length_m / 0.01) + 1)[:, None]
+        line = m.start + s * (m.goal - m.start)
+        d = _box_distance(line, lo, hi)
+        assert d.min() < o.radius_m + scene.options.voxel_m * np.sqrt(3)
+        along = s[:, 0] * m.length_m
+        ends = (along < o.lead_in_m) | (along > m.length_m - o.lead_in_m)
+        assert d[ends].min() >= o.radius_m
+        assert _box_distance(np.array([m.start, m.goal]), lo, hi).min() >= o.end_clearance_m - 0.01
