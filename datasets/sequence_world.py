@@ -70,7 +70,12 @@ class JudgeOptions:
     cover_band_m: float = 1.5  # rays to points within this of flight altitude carve free space
     # Occlusion among the vision points (the vehicle's camera): a z-buffer of cells this many
     # pixels wide; a point is hidden behind the nearest point of the window × window cells
-    # around its own when deeper than (1 + slack)·nearest + 0.5 m.
+    # around its own when deeper than (1 + slack)·nearest + 0.5 m. A point the model's camera
+    # observed in a frame was visible from that pose: against that ground truth the 3 × 3
+    # window hides many visible points (a receding wall or car row hides its own far end
+    # behind its near end), one cell few (tests/sim/test_real_sequence.py; rates and their
+    # effect on flights in the README). 3 stays the default until a window of 1 is shown to
+    # fly no worse.
     zbuffer_cell_px: int = 8
     zbuffer_window: int = 3
     zbuffer_slack: float = 0.1

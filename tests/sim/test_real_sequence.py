@@ -58,8 +58,57 @@ def _dataset(name: str) -> Path:
 
 
 @pytest.fixture(scope="session")
-def kitti_scene(request):
-    return load_real_scene(_cached_model(request, KITTI, _dataset(KITTI)))
+def kitti_model(request):
+    return _cached_model(request, KITTI, _dataset(KITTI))
+
+
+@pytest.fixture(scope="session")
+def kitti_scene(kitti_model):
+    return load_real_scene(kitti_model)
+
+
+def _hidden_rates(scene, folder: Path, window: int) -> tuple[float, float]:
+    """Share of the vision points in view of each registered camera that the z-buffer hides,
+    among those the camera really observed in that frame (visible: the ground truth) and among
+    the others (occluded, or only not detected)."""
+    from quadavoid.datasets.sequence_world import (
+        model_observations,
+        triangulate_set,
+    )
+    from quadavoid.deps import import_pycolmap
+    from quadavoid.frames import invert_pose
+    from quadavoid.sim.vision import in_view
+
+    obs = model_observations(import_pycolmap().Reconstruction(os.fspath(folder / "sparse")))
+    rows = np.flatnonzero(obs.frames % 2 == scene.options.vision_parity)
+    X, tids = triangulate_set(obs, rows, scene.options)
+    M = scene.T_base_from_cam[0] @ invert_pose(obs.T_model_from_cam[0])
+    points = X @ M[:3, :3].T + M[:3, 3]
+    assert np.allclose(points, scene.vision_points)  # the same vision set, in the same order
+    opts = dataclasses.replace(scene.options, zbuffer_window=window)
+    world = dataclasses.replace(scene, options=opts).world(points[0], points[1] + 1.0)
+    at = np.full(obs.num_tracks, -1)
+    at[tids] = np.arange(len(tids))
+    counts = np.zeros(4)  # hidden & observed, observed, hidden & unobserved, unobserved
+    for r in range(len(obs.frames)):
+        T = scene.T_base_from_cam[r]
+        seen, px = in_view(points, T, scene.camera)
+        hidden = world.hidden(points, seen, px, T)
+        observed = np.zeros(len(points), bool)
+        k = at[obs.obs_track[obs.obs_row == r]]
+        observed[k[k >= 0]] = True
+        vis, other = seen & observed, seen & ~observed
+        counts += [(hidden & vis).sum(), vis.sum(), (hidden & other).sum(), other.sum()]
+    return counts[0] / counts[1], counts[2] / counts[3]
+
+
+def test_a_one_cell_zbuffer_rarely_hides_what_the_camera_observed(kitti_scene, kitti_model):
+    # Ground truth of visibility: a track observed in a frame was visible from that camera.
+    false_hidden, other_hidden = _hidden_rates(kitti_scene, kitti_model, 1)
+    assert false_hidden < 0.05
+    assert other_hidden > 2 * false_hidden  # it still tells the two apart
+    wide, _ = _hidden_rates(kitti_scene, kitti_model, 3)
+    assert wide > 2 * false_hidden  # the 3 × 3 window hid what the camera saw
 
 
 @pytest.fixture(scope="session")
