@@ -33,8 +33,15 @@ class RenderOptions:
     noise_sigma: float = 1.5  # additive Gaussian pixel noise, grey levels (0 = none)
     blur_sigma: float = 0.0  # Gaussian blur before noise, pixels (0 = none)
     background: int = 0  # grey level where no face is seen
+    # Resample the true depth and the obstacle index to the distorted image too (each costs a
+    # full-image remap); False leaves Rendering.depth / .obstacle None. The z-buffer that
+    # decides what is seen is kept either way.
+    depth: bool = True
+    obstacle: bool = True
 
     def __post_init__(self) -> None:
+        checks.boolean(self, "depth")
+        checks.boolean(self, "obstacle")
         checks.non_negative(self, "noise_sigma")
         checks.non_negative(self, "blur_sigma")
         checks.integer(self, "background", minimum=0)
@@ -47,8 +54,10 @@ class RenderOptions:
 @dataclass(frozen=True)
 class Rendering:
     image: np.ndarray  # (H, W) uint8
-    depth: np.ndarray  # (H, W) float32, metres along the optical axis; inf where nothing is seen
-    obstacle: np.ndarray  # (H, W) int16, index of the obstacle seen, −1 for walls and background
+    # (H, W) float32, metres along the optical axis; inf where nothing is seen (None: not asked)
+    depth: np.ndarray | None
+    # (H, W) int16, index of the obstacle seen, −1 for walls and background (None: not asked)
+    obstacle: np.ndarray | None
 
 
 class Renderer:
@@ -81,6 +90,10 @@ class Renderer:
         K[0, 2] += self._offset[0]
         K[1, 2] += self._offset[1]
         self._K = K  # the canvas camera: same focal lengths, shifted principal point
+        self._K_inv_T = np.linalg.inv(K).T
+        # The faces do not move: what each draw needs from a quad is computed once.
+        self._faces = [_Face.of(q) for q in world.quads]
+        self._noise_scaled: tuple[float, np.ndarray] | None = None
 
     def render(
         self,
@@ -96,12 +109,12 @@ class Renderer:
         W, H = self._canvas
         image = np.full((H, W), options.background, np.uint8)
         inv_depth = np.zeros((H, W), np.float32)  # 0 = infinitely far
-        obstacle = np.full((H, W), -1, np.int16)
+        obstacle = np.full((H, W), -1, np.int16) if options.obstacle else None
         K = self._K
-        for quad in self.world.quads:
-            if quad.one_sided and np.dot(quad.normal, centre - quad.origin) <= 0:
+        for f in self._faces:
+            if f.one_sided and np.dot(f.normal, centre - f.origin) <= 0:
                 continue  # back face
-            corners_cam = quad.corners @ R.T + t  # (4, 3)
+            corners_cam = f.corners @ R.T + t  # (4, 3)
             poly = _clip_near(corners_cam, NEAR_M)
             if len(poly) < 3:
                 continue
@@ -110,21 +123,18 @@ class Renderer:
             x1, y1 = np.minimum(np.ceil(uv.max(axis=0)).astype(int) + 1, [W, H])
             if x1 <= x0 or y1 <= y0:
                 continue
+            # Inverse depth on the plane n·X = c (camera frame): 1/z = n·K⁻¹[u v 1]ᵀ / c.
+            n = R @ f.normal
+            c = float(n @ corners_cam[0])
+            if abs(c) < 1e-12:
+                continue  # seen edge-on
             bw, bh = x1 - x0, y1 - y0
             # Texture pixel (a, b) -> world origin + (a+½)/w·u + (b+½)/h·v -> canvas pixel.
-            th, tw = quad.texture.shape
-            A = np.column_stack(
-                [
-                    R @ quad.u / tw,
-                    R @ quad.v / th,
-                    R @ (quad.origin + 0.5 * quad.u / tw + 0.5 * quad.v / th) + t,
-                ]
-            )
+            A = np.column_stack([R @ f.u_px, R @ f.v_px, R @ f.first_px + t])
             shift = np.array([[1.0, 0, -x0], [0, 1.0, -y0], [0, 0, 1.0]])
-            H_img_from_tex = shift @ K @ A
             tex = cv2.warpPerspective(
-                quad.texture,
-                H_img_from_tex,
+                f.texture,
+                shift @ K @ A,
                 (bw, bh),
                 flags=cv2.INTER_LINEAR,
                 borderMode=cv2.BORDER_REPLICATE,
@@ -132,44 +142,81 @@ class Renderer:
             mask = np.zeros((bh, bw), np.uint8)
             pts = np.round((uv - [x0, y0]) * 16).astype(np.int32)  # 4 bits of sub-pixel precision
             cv2.fillConvexPoly(mask, pts, 1, lineType=cv2.LINE_8, shift=4)
-            # Inverse depth on the plane n·X = c (camera frame): 1/z = n·K⁻¹[u v 1]ᵀ / c.
-            n = R @ quad.normal
-            c = float(n @ corners_cam[0])
-            if abs(c) < 1e-12:
-                continue  # seen edge-on
-            g = np.linalg.solve(K.T, n) / c  # 1/z = g·[u, v, 1]
+            g = self._K_inv_T @ n / c  # 1/z = g·[u, v, 1]
             cols = np.arange(x0, x1, dtype=np.float32) * np.float32(g[0])
             rows = np.arange(y0, y1, dtype=np.float32) * np.float32(g[1]) + np.float32(g[2])
             iz = rows[:, None] + cols[None, :]
             region = inv_depth[y0:y1, x0:x1]
-            win = (mask > 0) & (iz > region)
-            region[win] = iz[win]
-            image[y0:y1, x0:x1][win] = tex[win]
-            obstacle[y0:y1, x0:x1][win] = quad.obstacle
+            win = iz > region
+            win &= mask.view(bool)
+            np.copyto(region, iz, where=win)
+            np.copyto(image[y0:y1, x0:x1], tex, where=win)
+            if obstacle is not None:
+                np.copyto(obstacle[y0:y1, x0:x1], np.int16(f.obstacle), where=win)
 
+        depth = None
         if self._map_x is not None:
             image = cv2.remap(
                 image, self._map_x, self._map_y, cv2.INTER_LINEAR, borderValue=options.background
             )
             # Inverse depth is affine in the ideal pixel within a face, so bilinear resampling
             # keeps it exact inside faces; only pixels on a silhouette mix two faces.
-            inv_depth = cv2.remap(
-                inv_depth, self._map_x, self._map_y, cv2.INTER_LINEAR, borderValue=0
-            )
-            obstacle = cv2.remap(
-                obstacle, self._map_x, self._map_y, cv2.INTER_NEAREST, borderValue=-1
-            )
-        with np.errstate(divide="ignore"):
-            depth = np.where(inv_depth > 0, 1.0 / inv_depth, np.inf).astype(np.float32)
+            if options.depth:
+                inv_depth = cv2.remap(
+                    inv_depth, self._map_x, self._map_y, cv2.INTER_LINEAR, borderValue=0
+                )
+            if obstacle is not None:
+                obstacle = cv2.remap(
+                    obstacle, self._map_x, self._map_y, cv2.INTER_NEAREST, borderValue=-1
+                )
+        if options.depth:
+            with np.errstate(divide="ignore"):
+                depth = np.where(inv_depth > 0, 1.0 / inv_depth, np.inf).astype(np.float32)
         if options.blur_sigma > 0:
             image = cv2.GaussianBlur(image, (0, 0), options.blur_sigma)
         if options.noise_sigma > 0:
             rng = np.random.default_rng(0) if rng is None else rng
             h, w = image.shape
             dy, dx = rng.integers(0, h), rng.integers(0, w)
-            noise = self._noise[dy : dy + h, dx : dx + w] * np.float32(options.noise_sigma)
+            noise = self._noise_field(options.noise_sigma)[dy : dy + h, dx : dx + w]
             image = cv2.add(image, noise, dtype=cv2.CV_8U)  # rounds and saturates to [0, 255]
         return Rendering(image, depth, obstacle)
+
+    def _noise_field(self, sigma: float) -> np.ndarray:
+        """The fixed noise field scaled to ``sigma`` (kept for the last sigma asked)."""
+        if self._noise_scaled is None or self._noise_scaled[0] != sigma:
+            self._noise_scaled = (sigma, self._noise * np.float32(sigma))
+        return self._noise_scaled[1]
+
+
+@dataclass(frozen=True, eq=False)
+class _Face:
+    """What drawing one quad needs, in world coordinates, computed once per renderer."""
+
+    texture: np.ndarray  # (th, tw) uint8
+    corners: np.ndarray  # (4, 3)
+    normal: np.ndarray  # (3,)
+    origin: np.ndarray  # (3,)
+    u_px: np.ndarray  # (3,) one texture pixel along u
+    v_px: np.ndarray  # (3,) one texture pixel along v
+    first_px: np.ndarray  # (3,) the centre of texture pixel (0, 0)
+    one_sided: bool
+    obstacle: int
+
+    @classmethod
+    def of(cls, quad) -> _Face:
+        th, tw = quad.texture.shape
+        return cls(
+            quad.texture,
+            np.asarray(quad.corners, dtype=np.float64),
+            np.asarray(quad.normal, dtype=np.float64),
+            np.asarray(quad.origin, dtype=np.float64),
+            quad.u / tw,
+            quad.v / th,
+            quad.origin + 0.5 * quad.u / tw + 0.5 * quad.v / th,
+            bool(quad.one_sided),
+            int(quad.obstacle),
+        )
 
 
 def _clip_near(poly: np.ndarray, near: float) -> np.ndarray:
