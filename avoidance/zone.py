@@ -196,11 +196,15 @@ def cluster_points(points: np.ndarray, options: ZoneOptions) -> np.ndarray:
 
 
 def _relabel(labels: np.ndarray) -> np.ndarray:
+    """Labels renumbered 0, 1, … in order of each cluster's first point; −1 stays −1."""
     out = np.full(labels.shape, -1, dtype=np.int64)
-    seen: dict[int, int] = {}
-    for i, lab in enumerate(labels.tolist()):
-        if lab >= 0:
-            out[i] = seen.setdefault(lab, len(seen))
+    valid = labels >= 0
+    if not valid.any():
+        return out
+    uniq, first = np.unique(labels[valid], return_index=True)
+    rank = np.empty(len(uniq), dtype=np.int64)
+    rank[np.argsort(first)] = np.arange(len(uniq))
+    out[valid] = rank[np.searchsorted(uniq, labels[valid])]
     return out
 
 

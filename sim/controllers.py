@@ -122,6 +122,11 @@ class FuzzyController:
         self.options = options or FuzzyOptions()
         self.engine = engine or CompiledEngine()
         self.zone_options = self.options.zone_options()
+        if self.zone_options.backend == "open3d":
+            # Its import takes seconds: at start-up, not in the first frame of the flight.
+            from quadavoid.deps import import_open3d
+
+            import_open3d()
         self.side: str | None = None  # the side committed to, "left" or "right"
         self.clear_since = -math.inf  # the last time a turn was commanded [s]
 
