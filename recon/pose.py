@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from quadavoid.recon.epipolar import essential_from_pose
+from quadavoid.recon.epipolar import essential_from_pose, skew
 
 # H&Z Eq. 9.13: E = U diag(1,1,0) Vᵀ has the rotations U W Vᵀ and U Wᵀ Vᵀ.
 _W = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
@@ -167,14 +167,50 @@ def _tangent_basis(t: np.ndarray) -> np.ndarray:
 
 
 def signed_sampson(E: np.ndarray, x1n: np.ndarray, x2n: np.ndarray) -> np.ndarray:
-    """Signed Sampson distance (H&Z Eq. 11.9, square root) of normalized points; -> (N,)."""
+    """Signed Sampson distance (H&Z Eq. 11.9, square root) of normalized points (N, 2) each
+    under E (3, 3) -> (N,), or under a batch E (M, 3, 3) -> (M, N)."""
     h1 = np.column_stack([x1n, np.ones(len(x1n))])
     h2 = np.column_stack([x2n, np.ones(len(x2n))])
-    Ex1 = h1 @ E.T
-    Etx2 = h2 @ E
-    num = (h2 * Ex1).sum(axis=1)
-    den = np.sqrt(Ex1[:, 0] ** 2 + Ex1[:, 1] ** 2 + Etx2[:, 0] ** 2 + Etx2[:, 1] ** 2)
+    Ex1 = h1 @ np.swapaxes(E, -1, -2)  # (..., N, 3)
+    Etx2 = h2 @ E  # (..., N, 3)
+    num = (h2 * Ex1).sum(axis=-1)
+    den = np.sqrt(Ex1[..., 0] ** 2 + Ex1[..., 1] ** 2 + Etx2[..., 0] ** 2 + Etx2[..., 1] ** 2)
     return num / np.maximum(den, 1e-300)
+
+
+class _PoseIncrements:
+    """The refinement's five parameters around (R0, t0): p (5,) -> (R, unit t), and the Sampson
+    residuals of many parameter vectors at once (the finite-difference Jacobian's columns)."""
+
+    def __init__(self, R0: np.ndarray, t0: np.ndarray, x1n, x2n, focal_px: float):
+        self.R0 = np.asarray(R0, dtype=np.float64)
+        self.t0 = np.asarray(t0, dtype=np.float64) / np.linalg.norm(t0)
+        self.B = _tangent_basis(self.t0)
+        self.x1n, self.x2n, self.focal = x1n, x2n, focal_px
+
+    def unpack(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        Rp = rotation_from_vector(p[:3]) @ self.R0
+        tp = self.t0 + self.B @ p[3:]
+        return Rp, tp / np.linalg.norm(tp)
+
+    def residuals(self, P: np.ndarray) -> np.ndarray:
+        """Sampson distances in px (M, N) of the parameter vectors P (M, 5)."""
+        Rs = _rotations_from_vectors(P[:, :3]) @ self.R0  # (M, 3, 3)
+        ts = self.t0 + P[:, 3:] @ self.B.T  # (M, 3)
+        ts /= np.linalg.norm(ts, axis=1, keepdims=True)
+        return self.focal * signed_sampson(essential_from_pose(Rs, ts), self.x1n, self.x2n)
+
+
+def _rotations_from_vectors(W: np.ndarray) -> np.ndarray:
+    """Rodrigues' formula for a batch of rotation vectors (M, 3) -> (M, 3, 3), as
+    :func:`rotation_from_vector` computes each."""
+    theta = np.linalg.norm(W, axis=1)  # (M,)
+    small = theta < 1e-12
+    k = W / np.where(small, 1.0, theta)[:, None]
+    Kx = skew(np.where(small[:, None], W, k))
+    s = np.where(small, 1.0, np.sin(theta))[:, None, None]
+    c = np.where(small, 0.0, 1.0 - np.cos(theta))[:, None, None]
+    return np.eye(3) + s * Kx + c * (Kx @ Kx)
 
 
 def refine_relative_pose(
@@ -192,41 +228,77 @@ def refine_relative_pose(
     The five degrees of freedom are a rotation increment (3, Rodrigues) and a step in the tangent
     plane of the unit translation (2), so |t| = 1 is kept without a constraint (the
     minimal parametrization of E, H&Z §11.4.2 / Hartley & Kahl). Residuals are scaled by
-    ``focal_px`` so that ``loss_scale_px`` is in pixels.
+    ``focal_px`` so that ``loss_scale_px`` is in pixels; ``loss`` is one of scipy's
+    ``least_squares`` losses, minimised by Levenberg–Marquardt on reweighted Gauss–Newton steps
+    with a forward-difference Jacobian whose five columns are evaluated in one batch;
+    ``max_nfev`` bounds the iterations.
 
     Returns:
         R (3, 3), unit t (3,), final RMS Sampson error in px over the given points.
     """
-    from scipy.optimize import least_squares
+    inc = _PoseIncrements(R, t, x1n, x2n, focal_px)
+    weight, rho = _LOSSES[loss]
+    s2 = float(loss_scale_px) ** 2
 
-    R0 = np.asarray(R, dtype=np.float64)
-    t0 = np.asarray(t, dtype=np.float64) / np.linalg.norm(t)
-    B = _tangent_basis(t0)
+    def evaluate(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+        # residuals (N,), the forward-difference Jacobian (N, 5) with scipy's "2-point"
+        # steps (√eps · max(1, |p|)), and the robust cost, from one batch of six poses
+        h = _SQRT_EPS * np.where(p >= 0, 1.0, -1.0) * np.maximum(1.0, np.abs(p))
+        h = (p + h) - p  # the step actually taken in floating point
+        r = inc.residuals(np.vstack([p, p + np.diag(h)]))  # (6, N)
+        J = ((r[1:] - r[0]) / h[:, None]).T
+        return r[0], J, 0.5 * s2 * float(rho(r[0] ** 2 / s2).sum())
 
-    def unpack(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        Rp = rotation_from_vector(p[:3]) @ R0
-        tp = t0 + B @ p[3:]
-        return Rp, tp / np.linalg.norm(tp)
-
-    def fun(p: np.ndarray) -> np.ndarray:
-        Rp, tp = unpack(p)
-        return focal_px * signed_sampson(essential_from_pose(Rp, tp), x1n, x2n)
-
-    sol = least_squares(
-        fun,
-        np.zeros(5),
-        loss=loss,
-        f_scale=loss_scale_px,
-        method="trf",
-        max_nfev=max_nfev,
-        x_scale=1e-3,
-    )
-    Rr, tr = unpack(sol.x)
+    # Levenberg–Marquardt on iteratively reweighted Gauss–Newton steps: with w = ρ'(r²/s²) the
+    # weighted normal equations (JᵀWJ) δ = −JᵀW r are the Newton step of Σ ½ s² ρ(r²/s²)
+    # (Triggs et al. 2000, §4.3); a step is kept only when it lowers that cost.
+    p = np.zeros(5)
+    r, J, cost = evaluate(p)
+    lam = 1e-3
+    for _ in range(max_nfev):
+        w = weight(r**2 / s2)
+        A = J.T @ (w[:, None] * J)
+        g = J.T @ (w * r)
+        try:
+            step = np.linalg.solve(A + lam * np.diag(np.diag(A) + 1e-12), -g)
+        except np.linalg.LinAlgError:
+            break
+        r_new, J_new, cost_new = evaluate(p + step)
+        if cost_new < cost:
+            p, r, J = p + step, r_new, J_new
+            # converged: a step below 1e-7 rad (6e-6°, far under any pose's noise)
+            done = cost - cost_new <= 1e-9 * cost or np.abs(step).max() < 1e-7
+            cost = cost_new
+            lam = max(lam / 10.0, 1e-9)
+            if done:
+                break
+        else:
+            lam *= 10.0
+            if lam > 1e8:
+                break
+    Rr, tr = inc.unpack(p)
     # Re-orthonormalize: accumulated rounding must not leave det(R) ≠ 1.
     U, _, Vt = np.linalg.svd(Rr)
     Rr = U @ Vt
-    rms = float(np.sqrt(np.mean(fun(sol.x) ** 2))) if len(x1n) else 0.0
+    rms = float(np.sqrt(np.mean(r**2))) if len(x1n) else 0.0
     return Rr, tr, rms
+
+
+# Robust losses of the refinement, as scipy.optimize.least_squares names and defines them on
+# z = (r / s)²: the IRLS weight ρ'(z) and ρ(z).
+_LOSSES = {
+    "linear": (lambda z: np.ones_like(z), lambda z: z),
+    "soft_l1": (lambda z: (1.0 + z) ** -0.5, lambda z: 2.0 * ((1.0 + z) ** 0.5 - 1.0)),
+    "huber": (
+        lambda z: np.where(z <= 1.0, 1.0, np.maximum(z, 1.0) ** -0.5),
+        lambda z: np.where(z <= 1.0, z, 2.0 * np.maximum(z, 1.0) ** 0.5 - 1.0),
+    ),
+    "cauchy": (lambda z: 1.0 / (1.0 + z), np.log1p),
+    "arctan": (lambda z: 1.0 / (1.0 + z**2), np.arctan),
+}
+
+
+_SQRT_EPS = float(np.sqrt(np.finfo(np.float64).eps))
 
 
 # ------------------------------------------------------------------------------------------
@@ -286,22 +358,13 @@ def relative_pose_covariance(
     n = len(x1n)
     if n < 6:
         return None
-    R0 = np.asarray(R, dtype=np.float64)
-    t0 = np.asarray(t, dtype=np.float64) / np.linalg.norm(t)
-    B = _tangent_basis(t0)
-
-    def fun(p: np.ndarray) -> np.ndarray:
-        tp = t0 + B @ p[3:]
-        Ep = essential_from_pose(rotation_from_vector(p[:3]) @ R0, tp / np.linalg.norm(tp))
-        return focal_px * signed_sampson(Ep, x1n, x2n)
-
+    inc = _PoseIncrements(R, t, x1n, x2n, focal_px)
+    B = inc.B
     h = 1e-6
-    r0 = fun(np.zeros(5))
-    J = np.empty((n, 5))
-    for k in range(5):
-        dp = np.zeros(5)
-        dp[k] = h
-        J[:, k] = (fun(dp) - fun(-dp)) / (2 * h)
+    steps = h * np.eye(5)
+    r = inc.residuals(np.vstack([np.zeros(5), steps, -steps]))  # (11, N) in one batch
+    r0 = r[0]
+    J = ((r[1:6] - r[6:11]) / (2 * h)).T  # (N, 5) central differences
     JtJ = J.T @ J
     s = np.linalg.svd(JtJ, compute_uv=False)
     if not np.all(np.isfinite(s)) or s[-1] <= 1e-12 * s[0]:

@@ -49,6 +49,7 @@ from quadavoid.recon.pose import (
 from quadavoid.recon.ransac import RansacOptions, ransac
 
 METHODS = ("paper", "refined")
+_VOTE_POINTS = 200  # inliers that choose among E's four (R, t) by cheirality
 ESTIMATORS = ("essential", "fundamental")
 REFINE_LOSSES = ("linear", "soft_l1", "huber", "cauchy", "arctan")  # scipy least_squares
 
@@ -315,7 +316,12 @@ def estimate_two_view(
         h_ratio = h_report.support / max(int(np.count_nonzero(inl)), 1)
         lap("homography")
 
-    choice = pose_from_essential(E, K1, u1[inl], u2[inl])
+    # The cheirality vote between E's four decompositions needs a clear majority, not every
+    # inlier: an evenly spaced subset of at most _VOTE_POINTS casts it.
+    vote = np.flatnonzero(inl)
+    if len(vote) > _VOTE_POINTS:
+        vote = vote[np.linspace(0, len(vote) - 1, _VOTE_POINTS).astype(np.int64)]
+    choice = pose_from_essential(E, K1, u1[vote], u2[vote])
     R, t = choice.R, choice.t
     lap("pose")
 
