@@ -94,7 +94,10 @@ def profile_demo(render: RenderVisionOptions) -> dict[str, Any]:
     }
     vision_ms["points_per_frame_median"] = {
         "with_memory": float(np.median([r.num_points for r in flight.log])),
-        "frame_only": float(np.median([len(f.points_in_base) for f in flight.log.frames])),
+        # the frames that ran geometry (the others carry no points of their own)
+        "frame_only": float(
+            np.median([len(f.points_in_base) for f in flight.log.frames if f.estimated] or [0])
+        ),
     }
     errors = [f.depth_rel_error for f in flight.log.frames if f.depth_rel_error is not None]
     err = np.concatenate(errors) if errors else np.zeros(0)

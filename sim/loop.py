@@ -230,21 +230,28 @@ class PointMemory:
     def update(self, t: float, frame: VisionFrame) -> np.ndarray:
         """Take in ``frame`` and return the points (N, 3) to decide on at time ``t``."""
         o = self.options
-        if frame.ok:
+        if frame.ok and frame.estimated:  # a frame between estimates only ages the memory
             self.last_ok_t = t
             self.recent.append((t, frame.points_in_base))
         if not self.accumulates:
             self.recent = self.recent[-1:]
         horizon = o.memory_s if t - self.last_ok_t <= o.hold_s else 0.0
-        kept = []
-        for ti, p in self.recent:
-            age = t - ti
-            if age <= horizon:
-                kept.append((ti, p))
-            elif age <= o.out_of_view_memory_s and frame.T_world_from_cam is not None:
-                seen, _ = in_view(p, frame.T_world_from_cam, self.camera, min_depth=0.1)
-                if not seen.all():
-                    kept.append((ti, p[~seen]))
+        kept = [(ti, p) for ti, p in self.recent if t - ti <= horizon]
+        old = [
+            (ti, p)
+            for ti, p in self.recent
+            if horizon < t - ti <= o.out_of_view_memory_s and len(p)
+        ]
+        if old and frame.T_world_from_cam is not None:
+            # One field-of-view test for every older frame's points at once.
+            seen, _ = in_view(
+                np.concatenate([p for _, p in old]), frame.T_world_from_cam, self.camera, 0.1
+            )
+            splits = np.cumsum([len(p) for _, p in old])[:-1]
+            for (ti, p), s in zip(old, np.split(seen, splits), strict=True):
+                if not s.all():
+                    kept.append((ti, p[~s]))
+            kept.sort(key=lambda e: e[0])
         self.recent = kept
         return np.concatenate([p for _, p in kept]) if kept else np.zeros((0, 3))
 

@@ -60,6 +60,9 @@ class VisionFrame:
     cpu_s: dict[str, float] = field(default_factory=dict)  # process CPU time per stage
     # |z − z_true| / z_true (N,) of the points against the renderer's depth (when measured)
     depth_rel_error: np.ndarray | None = None
+    # False: a frame between two geometry frames (render vision's ``geometry_every``): it was
+    # seen and tracked, and is ok, but carries no new estimate; the loop keeps what it has.
+    estimated: bool = True
 
 
 def body_pose(state: np.ndarray) -> np.ndarray:
@@ -321,6 +324,12 @@ class RenderVisionOptions:
     check_rotation: bool = False
     refine_max_points: int = 200  # recon.TwoViewOptions.refine_max_points (0: all)
     max_range_m: float = 25.0  # points farther from the keyframe's camera are dropped [m]
+    # Geometry (eight-point/RANSAC, pose, Eq. 4, Eq. 6) on one frame in this many; every frame
+    # is still rendered and tracked (Lucas–Kanade needs the small steps between consecutive
+    # frames) and the controller still decides on every frame, on the points the loop
+    # remembers. A frame whose geometry fails is followed by another try on the next frame.
+    # 1: geometry on every frame.
+    geometry_every: int = 3
     # Compare each frame's points with the renderer's true depth (VisionFrame.depth_rel_error):
     # a diagnostic for benchmarks and tests; the vehicle never sees it.
     measure_depth: bool = False
@@ -340,30 +349,52 @@ class RenderVisionOptions:
         checks.boolean(self, "drop_uncertain")
         checks.boolean(self, "check_rotation")
         checks.integer(self, "refine_max_points", minimum=0)
+        checks.integer(self, "geometry_every", minimum=1)
         from quadavoid.recon.twoview import METHODS
 
         checks.one_of(self, "method", METHODS)
 
 
 class _SiftCorrespondences:
-    """SIFT keypoints and descriptors once per frame, matched for every pair the frame is in."""
+    """SIFT keypoints and descriptors at most once per frame, matched for every pair the frame
+    is in; a frame's features are computed only when a pair first needs them (a frame between
+    geometry frames that is never a keyframe is not described at all)."""
 
     def __init__(self, options: FeatureOptions):
         self.options = options
 
-    def frame(self, image: np.ndarray, lap: Laps) -> tuple[Any, np.ndarray]:
-        from quadavoid.recon import extract_features
-
-        feats = extract_features(image, self.options)
-        lap("detect")
-        return feats, feats.keypoints
+    def frame(self, image: np.ndarray, lap: Laps) -> tuple[Any, np.ndarray | None]:
+        return _LazyFeatures(image, self.options), None
 
     def between(self, a: Any, b: Any, lap: Laps) -> tuple[np.ndarray, np.ndarray]:
         from quadavoid.recon import match_features
 
-        m = match_features(a, b)
+        fa, fb = a.get(), b.get()
+        lap("detect")
+        m = match_features(fa, fb)
         lap("match")
-        return a.keypoints[m[:, 0]], b.keypoints[m[:, 1]]
+        return fa.keypoints[m[:, 0]], fb.keypoints[m[:, 1]]
+
+    @staticmethod
+    def shown(obs: Any) -> np.ndarray | None:
+        return obs.features.keypoints if obs.features is not None else None
+
+
+class _LazyFeatures:
+    """One frame's SIFT features, extracted on first use and kept."""
+
+    def __init__(self, image: np.ndarray, options: FeatureOptions):
+        self.image: np.ndarray | None = image
+        self.options = options
+        self.features: Any = None
+
+    def get(self) -> Any:
+        if self.features is None:
+            from quadavoid.recon import extract_features
+
+            self.features = extract_features(self.image, self.options)
+            self.image = None  # the descriptors are all a pair needs from now on
+        return self.features
 
 
 class _TrackedCorrespondences:
@@ -386,6 +417,10 @@ class _TrackedCorrespondences:
         pa, pb = correspondences_between(a, b)
         lap("match")
         return pa, pb
+
+    @staticmethod
+    def shown(obs: Any) -> np.ndarray:
+        return obs.pixels
 
 
 def _merge(lap: Laps, times: dict[str, float], cpu: dict[str, float], replace: str) -> None:
@@ -431,6 +466,8 @@ class RenderVision:
         self.camera = world.camera
         self.renderer = Renderer(world)
         self.render_options = RenderOptions()
+        # The vehicle needs only the image; the true depth only when it is measured.
+        self._image_only = RenderOptions(depth=False, obstacle=False)
         self.rng = np.random.default_rng(seed)
         self.odometry = odometry or Odometry(np.random.default_rng(seed + 1))
         if o.correspondences == "klt":
@@ -449,30 +486,43 @@ class RenderVision:
         self.drop_uncertain = o.drop_uncertain
         # (correspondence state, true depth or None, attitude, position) per remembered frame
         self._history: list[tuple[Any, np.ndarray | None, np.ndarray, np.ndarray]] = []
+        self._since_geometry = o.geometry_every  # frames since the last geometry attempt
+        self._geometry_failed = False  # the last attempt gave no estimate: try the next frame
 
     def observe(self, t: float, state: np.ndarray) -> VisionFrame:
         from quadavoid.recon import ReconstructionError, estimate_two_view
 
         lap = Laps()
         attitude_est, position_est = self.odometry.update(state)
+        measure = self.options.measure_depth
         rendering = self.renderer.render(
-            world_from_cam(body_pose(state)), self.render_options, self.rng
+            world_from_cam(body_pose(state)),
+            self.render_options if measure else self._image_only,
+            self.rng,
         )
         image = rendering.image
         lap("render")
-        obs, shown = self.pairs.frame(image, lap)
+        obs, _ = self.pairs.frame(image, lap)
         T_est = world_from_cam(pose_matrix(rotation_from_euler(*attitude_est), position_est))
         key = _keyframe(self._history, position_est, self.min_baseline_m)
-        depth = rendering.depth if self.options.measure_depth else None
+        depth = rendering.depth if measure else None
         self._history.append((obs, depth, attitude_est, position_est))
         _trim(self._history, position_est, self.min_baseline_m)
+        self._since_geometry += 1
 
-        def frame(points=None, ok=False, reason="", errors=None) -> VisionFrame:
+        def frame(points=None, ok=False, reason="", errors=None, estimated=True) -> VisionFrame:
             pts = np.zeros((0, 3)) if points is None else points
-            return VisionFrame(t, pts, ok, reason, shown, image, T_est, lap.times, lap.cpu, errors)
+            shown = self.pairs.shown(obs)
+            return VisionFrame(
+                t, pts, ok, reason, shown, image, T_est, lap.times, lap.cpu, errors, estimated
+            )
 
         if key is None:
             return frame(reason="no keyframe far enough back")
+        if self._since_geometry < self.options.geometry_every and not self._geometry_failed:
+            return frame(ok=True, reason="between geometry frames", estimated=False)
+        self._since_geometry = 0
+        self._geometry_failed = True  # until this attempt gives points
         obs0, depth0, att0, pos0 = key
         baseline = float(np.linalg.norm(position_est - pos0))
         pix0, pix1 = self.pairs.between(obs0, obs, lap)
@@ -493,6 +543,7 @@ class RenderVision:
         errors = None
         if depth0 is not None:
             errors = _depth_rel_error(X1, pix0[result.point_match_index[near]], depth0)
+        self._geometry_failed = False
         return frame(pts, True, "", errors)
 
 

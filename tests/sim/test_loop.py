@@ -71,11 +71,20 @@ def test_demo_with_rendered_vision_meets_the_bars(correspondences):
     assert s["vision_failures"] < 0.2 * s["vision_frames"]
     # The loop's points against the renderer's true depth (odometry scale included): measured
     # median 1.5 % either way.
-    err = np.concatenate([f.depth_rel_error for f in lf.log.frames if f.ok])
+    estimated = [f for f in lf.log.frames if f.ok and f.estimated]
+    err = np.concatenate([f.depth_rel_error for f in estimated])
     assert np.nanmedian(err) < 0.025
-    # every frame's stages are timed, wall and CPU
-    looked = [r for r in lf.log if r.frame is not None and r.frame.ok]
-    assert all({"render", "ransac", "zone", "memory"} <= set(r.cpu_s) for r in looked)
+    # Geometry on one frame in geometry_every (3), retried on the next frame after a failure:
+    # once a keyframe is far enough back, about a third of the frames carry an estimate (more
+    # where geometry failed), the others are tracked only.
+    looked = [r for r in lf.log if r.frame is not None]
+    paired = [r for r in looked if r.reason != "no keyframe far enough back"]
+    assert len(paired) / 3 - 1 <= len(estimated) <= len(paired) / 2
+    between = [f for f in lf.log.frames if f.ok and not f.estimated]
+    assert all(len(f.points_in_base) == 0 and f.depth_rel_error is None for f in between)
+    # every frame's stages are timed, wall and CPU; geometry's where it ran
+    assert all({"render", "zone", "memory"} <= set(r.cpu_s) for r in looked)
+    assert all("ransac" in r.cpu_s for r in looked if r.frame.ok and r.frame.estimated)
 
 
 def test_render_vision_options_are_checked():
