@@ -14,7 +14,7 @@ built once per camera and reused for every frame.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -35,7 +35,7 @@ class RenderOptions:
     background: int = 0  # grey level where no face is seen
     # Resample the true depth and the obstacle index to the distorted image too (each costs a
     # full-image remap); False leaves Rendering.depth / .obstacle None. The z-buffer that
-    # decides what is seen is kept either way.
+    # decides what is seen is kept either way (Rendering.depth_at reads it at given pixels).
     depth: bool = True
     obstacle: bool = True
 
@@ -58,6 +58,26 @@ class Rendering:
     depth: np.ndarray | None
     # (H, W) int16, index of the obstacle seen, −1 for walls and background (None: not asked)
     obstacle: np.ndarray | None
+    # The z-buffer (inverse depth on the ideal canvas) and the maps from image to canvas pixels,
+    # kept when ``depth`` was not resampled, for :meth:`depth_at`.
+    inv_depth_canvas: np.ndarray | None = field(default=None, repr=False)
+    canvas_maps: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False)
+
+    def depth_at(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """The true depth (M,) float32 at the integer pixels (column ``u``, row ``v``) (M,):
+        ``depth[v, u]``, resampled at those pixels alone when the full map was not asked for."""
+        if self.depth is not None:
+            return self.depth[v, u]
+        if self.inv_depth_canvas is None:
+            raise ValueError("this rendering kept no depth")
+        inv = self.inv_depth_canvas
+        if self.canvas_maps is None:
+            inv = inv[v, u]
+        else:
+            mx, my = (m[v, u].reshape(-1, 1) for m in self.canvas_maps)
+            inv = cv2.remap(inv, mx, my, cv2.INTER_LINEAR, borderValue=0).reshape(-1)
+        with np.errstate(divide="ignore"):
+            return np.where(inv > 0, 1.0 / inv, np.inf).astype(np.float32)
 
 
 class Renderer:
@@ -155,6 +175,7 @@ class Renderer:
                 np.copyto(obstacle[y0:y1, x0:x1], np.int16(f.obstacle), where=win)
 
         depth = None
+        canvas_inv_depth = None if options.depth else inv_depth
         if self._map_x is not None:
             image = cv2.remap(
                 image, self._map_x, self._map_y, cv2.INTER_LINEAR, borderValue=options.background
@@ -180,7 +201,8 @@ class Renderer:
             dy, dx = rng.integers(0, h), rng.integers(0, w)
             noise = self._noise_field(options.noise_sigma)[dy : dy + h, dx : dx + w]
             image = cv2.add(image, noise, dtype=cv2.CV_8U)  # rounds and saturates to [0, 255]
-        return Rendering(image, depth, obstacle)
+        maps = None if self._map_x is None else (self._map_x, self._map_y)
+        return Rendering(image, depth, obstacle, canvas_inv_depth, maps)
 
     def _noise_field(self, sigma: float) -> np.ndarray:
         """The fixed noise field scaled to ``sigma`` (kept for the last sigma asked)."""

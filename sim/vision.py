@@ -465,9 +465,9 @@ class RenderVision:
         self.world = world
         self.camera = world.camera
         self.renderer = Renderer(world)
-        self.render_options = RenderOptions()
-        # The vehicle needs only the image; the true depth only when it is measured.
-        self._image_only = RenderOptions(depth=False, obstacle=False)
+        # The vehicle needs only the image; the true depth (measure_depth) is read from the
+        # z-buffer at the pixels of the points alone (Rendering.depth_at).
+        self.render_options = RenderOptions(depth=False, obstacle=False)
         self.rng = np.random.default_rng(seed)
         self.odometry = odometry or Odometry(np.random.default_rng(seed + 1))
         if o.correspondences == "klt":
@@ -484,8 +484,8 @@ class RenderVision:
         self.min_baseline_m = o.min_baseline_m
         self.max_range_m = o.max_range_m
         self.drop_uncertain = o.drop_uncertain
-        # (correspondence state, true depth or None, attitude, position) per remembered frame
-        self._history: list[tuple[Any, np.ndarray | None, np.ndarray, np.ndarray]] = []
+        # (correspondence state, rendering or None, attitude, position) per remembered frame
+        self._history: list[tuple[Any, Any, np.ndarray, np.ndarray]] = []
         self._since_geometry = o.geometry_every  # frames since the last geometry attempt
         self._geometry_failed = False  # the last attempt gave no estimate: try the next frame
 
@@ -495,17 +495,14 @@ class RenderVision:
         lap = Laps()
         attitude_est, position_est = self.odometry.update(state)
         measure = self.options.measure_depth
-        rendering = self.renderer.render(
-            world_from_cam(body_pose(state)),
-            self.render_options if measure else self._image_only,
-            self.rng,
-        )
+        T_true = world_from_cam(body_pose(state))
+        rendering = self.renderer.render(T_true, self.render_options, self.rng)
         image = rendering.image
         lap("render")
         obs, _ = self.pairs.frame(image, lap)
         T_est = world_from_cam(pose_matrix(rotation_from_euler(*attitude_est), position_est))
         key = _keyframe(self._history, position_est, self.min_baseline_m)
-        depth = rendering.depth if measure else None
+        depth = rendering if measure else None  # its true depth, read where points are found
         self._history.append((obs, depth, attitude_est, position_est))
         _trim(self._history, position_est, self.min_baseline_m)
         self._since_geometry += 1
@@ -547,13 +544,14 @@ class RenderVision:
         return frame(pts, True, "", errors)
 
 
-def _depth_rel_error(points_in_cam: np.ndarray, pixels: np.ndarray, depth: np.ndarray):
-    """|z − z_true| / z_true (M,) of points (M, 3) seen at ``pixels`` (M, 2) of a rendering whose
-    true depth map is ``depth`` (H, W); NaN where the nearest pixel sees nothing."""
-    h, w = depth.shape
+def _depth_rel_error(points_in_cam: np.ndarray, pixels: np.ndarray, rendering: Any):
+    """|z − z_true| / z_true (M,) of points (M, 3) seen at ``pixels`` (M, 2) of a
+    :class:`~quadavoid.datasets.render.Rendering` whose true depth is read at the nearest
+    pixel; NaN where that pixel sees nothing."""
+    h, w = rendering.image.shape
     u = np.clip(np.rint(pixels[:, 0]).astype(int), 0, w - 1)
     v = np.clip(np.rint(pixels[:, 1]).astype(int), 0, h - 1)
-    z_true = depth[v, u].astype(np.float64)
+    z_true = rendering.depth_at(u, v).astype(np.float64)
     with np.errstate(invalid="ignore"):
         err = np.abs(points_in_cam[:, 2] - z_true) / z_true
     return np.where(np.isfinite(z_true), err, np.nan)

@@ -55,6 +55,26 @@ def test_depth_gives_points_on_the_true_box_faces(demo, frame):
     assert np.abs(demo.obstacles[0].signed_distance(pts)).max() < 1e-5  # metres
 
 
+@pytest.mark.parametrize("frame", [0, 8])
+def test_image_only_rendering_reads_the_true_depth_at_pixels(demo, frame):
+    T = path_poses(demo)[frame]
+    renderer = Renderer(demo)
+    full = renderer.render(T, rng=np.random.default_rng(1))
+    lean = renderer.render(
+        T, RenderOptions(depth=False, obstacle=False), rng=np.random.default_rng(1)
+    )
+    assert lean.depth is None and lean.obstacle is None
+    np.testing.assert_array_equal(lean.image, full.image)
+    interior = cv2.erode((full.obstacle == 0).astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+    v, u = np.nonzero(interior)
+    depth = np.full(interior.shape, np.inf, np.float32)
+    depth[v, u] = lean.depth_at(u, v)
+    # The rays of those pixels at the depth read land on the box's true faces.
+    pts = points_from_depth(depth, demo.camera, T, interior)
+    assert np.abs(demo.obstacles[0].signed_distance(pts)).max() < 1e-5  # metres
+    np.testing.assert_array_equal(depth[v, u], full.depth[v, u])
+
+
 def test_projected_box_corner_lands_where_opencv_projects_it(demo):
     T = path_poses(demo)[8]
     out = Renderer(demo).render(T, RenderOptions(noise_sigma=0))
@@ -87,6 +107,9 @@ def test_render_without_distortion_matches_pinhole_depth():
     R = np.diag([1.0, -1.0, -1.0])
     out = Renderer(world).render(pose_matrix(R, [0, 0, 3.5]), RenderOptions(noise_sigma=0))
     np.testing.assert_allclose(out.depth[100:140, 140:180], 3.0, atol=1e-5)
+    lean = Renderer(world).render(pose_matrix(R, [0, 0, 3.5]), RenderOptions(depth=False))
+    v, u = np.mgrid[100:140, 140:180]
+    np.testing.assert_allclose(lean.depth_at(u.ravel(), v.ravel()), 3.0, atol=1e-5)
     assert isinstance(world.camera, Camera) and not world.camera.has_distortion
 
 
