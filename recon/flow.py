@@ -40,9 +40,13 @@ class TrackerOptions:
     window_px: int = 7
     levels: int = 3  # pyramid levels above the image (a step of up to ~2^levels × window/2 px)
     max_fb_error_px: float = 0.3  # forward–backward distance above which a track is dropped, px
-    min_tracks: int = 400  # fewer live tracks than this: detect new keypoints
+    # Fewer live tracks than min_tracks: detect new keypoints; never more than max_tracks.
+    # Tracking costs in proportion to the tracks; measured on the demo flight (render vision),
+    # 800/300 track in two thirds of the time of 1200/400 at the same median depth error
+    # (1.3 %), 600/250 in 55 % at 1.5 %.
+    min_tracks: int = 300
     redetect_every: int = 10  # also detect every this many frames (0: only when thin)
-    max_tracks: int = 1200  # never follow more than this many tracks
+    max_tracks: int = 800
     min_distance_px: float = 5.0  # new keypoints no closer than this to a live track, px
     # What new tracks start on: "shi_tomasi", the corners whose structure tensor's smaller
     # eigenvalue is large (Shi & Tomasi 1994: the points Lucas–Kanade can follow), or "sift",
