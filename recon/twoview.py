@@ -318,9 +318,7 @@ def estimate_two_view(
 
     # The cheirality vote between E's four decompositions needs a clear majority, not every
     # inlier: an evenly spaced subset of at most _VOTE_POINTS casts it.
-    vote = np.flatnonzero(inl)
-    if len(vote) > _VOTE_POINTS:
-        vote = vote[np.linspace(0, len(vote) - 1, _VOTE_POINTS).astype(np.int64)]
+    vote = _evenly_spaced(np.flatnonzero(inl), _VOTE_POINTS)
     choice = pose_from_essential(E, K1, u1[vote], u2[vote])
     R, t = choice.R, choice.t
     lap("pose")
@@ -331,8 +329,8 @@ def estimate_two_view(
             sampson_error_sq(E, np.hstack([n1, n2])) <= thr_n_sq * opt.refine_inlier_multiplier**2
         )
         sub = np.flatnonzero(loose)
-        if opt.refine_max_points and len(sub) > opt.refine_max_points:
-            sub = sub[np.linspace(0, len(sub) - 1, opt.refine_max_points).astype(np.int64)]
+        if opt.refine_max_points:
+            sub = _evenly_spaced(sub, opt.refine_max_points)
         R, t, _ = refine_relative_pose(
             R, t, n1[sub], n2[sub], focal, loss_scale_px=opt.max_error_px, loss=opt.refine_loss
         )
@@ -419,6 +417,13 @@ def estimate_two_view(
         cpu_s=lap.cpu,
         **common,
     )
+
+
+def _evenly_spaced(idx: np.ndarray, k: int) -> np.ndarray:
+    """At most ``k`` of the indices ``idx`` (M,), evenly spaced through them."""
+    if len(idx) <= k:
+        return idx
+    return idx[np.linspace(0, len(idx) - 1, k).astype(np.int64)]
 
 
 def fundamental_eight_point_inliers(
