@@ -59,12 +59,13 @@ class ZoneOptions:
     cluster_eps_m: float = 1.0
     cluster_min_points: int = 4
     # "open3d" (remove_statistical_outlier, cluster_dbscan) or "scipy" (cKDTree + connected
-    # components, same algorithms and the same labels on our scenes). open3d is the default:
-    # measured on 2 cores (benchmarks/bench_fuzzy.py, outlier removal + DBSCAN) it takes
-    # 9.5 ms vs scipy's 14 ms at 2 000 points (about even on one thread), and 0.7 s vs 2.4 s at
-    # 20 000; scipy is never clearly better, only free of open3d's one-off ~0.6 s import. It
-    # stays for platforms where open3d will not load.
-    backend: str = "open3d"
+    # components, same algorithms and the same labels on our scenes). Measured on 2 cores
+    # (benchmarks/bench_fuzzy.py, outlier removal + DBSCAN) open3d takes 9.5 ms vs scipy's
+    # 14 ms at 2 000 points (about even on one thread), and 0.7 s vs 2.4 s at 20 000. The
+    # closed loop's zone holds ~1 600 points, where the whole zone costs the same either way
+    # (4–5 ms a frame, the demo flight's zones replayed on a loaded machine), and open3d's
+    # import costs 2–3 s of start-up: scipy is the default, open3d for large clouds.
+    backend: str = "scipy"
 
     def __post_init__(self) -> None:
         for name in ("look_ahead_m", "corridor_half_width_m", "cluster_eps_m", "outlier_std_ratio"):
@@ -215,15 +216,28 @@ def _open3d():
 
 
 def convex_hull_xy(xy: np.ndarray) -> np.ndarray:
-    """Counter-clockwise convex hull (H, 2) of (N, 2) points; 1 or 2 rows when degenerate."""
-    from scipy.spatial import ConvexHull, QhullError
+    """Counter-clockwise convex hull (H, 2) of (N, 2) points; 1 or 2 rows when degenerate.
 
+    The hull's vertices are the input points themselves (OpenCV's Sklansky scan picks them,
+    in float32 relative to the first point: far below a keypoint's error).
+    """
+    import cv2
+
+    xy = np.asarray(xy, dtype=np.float64)
+    if xy.shape[0] >= 3:
+        rel = (xy - xy[0]).astype(np.float32)
+        idx = cv2.convexHull(rel, returnPoints=False).reshape(-1)
+        if len(idx) >= 3:
+            hull = xy[idx]
+            x, y = hull[:, 0], hull[:, 1]
+            area2 = float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+            tol = 1e-12 * max(float(np.ptp(xy, axis=0).max()), 1e-300) ** 2
+            if area2 > tol:
+                return hull  # counter-clockwise
+            if area2 < -tol:
+                return hull[::-1]
+        # collinear: fall through to the segment
     uniq = np.unique(xy, axis=0)
-    if uniq.shape[0] >= 3:
-        try:
-            return uniq[ConvexHull(uniq).vertices]  # 2-D: counter-clockwise
-        except QhullError:
-            pass  # collinear: fall through to the segment
     if uniq.shape[0] <= 1:
         return uniq
     direction = uniq[-1] - uniq[0]

@@ -337,3 +337,23 @@ def test_bad_options():
         ZoneOptions(look_ahead_m=-1.0)
     with pytest.raises(AvoidanceError, match="backend"):
         ZoneOptions(backend="sklearn")
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_convex_hull_matches_qhull_and_turns_counter_clockwise(seed):
+    from scipy.spatial import ConvexHull
+
+    from quadavoid.avoidance.zone import convex_hull_xy
+
+    rng = np.random.default_rng(seed)
+    # keypoints of an obstacle some metres away: a blob plus a few far ones
+    xy = np.r_[rng.normal([12.0, -3.0], 0.6, (400, 2)), rng.uniform(8, 16, (5, 2))]
+    hull = convex_hull_xy(xy)
+    ref = xy[ConvexHull(xy).vertices]  # scipy/qhull: counter-clockwise in 2-D
+    assert {tuple(p) for p in hull} == {tuple(p) for p in ref}
+    x, y = hull[:, 0], hull[:, 1]
+    assert np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)) > 0  # counter-clockwise
+    # collinear points and a single point are the degenerate hulls
+    line = np.c_[np.linspace(0, 3, 7), np.linspace(1, 4, 7)]
+    np.testing.assert_array_equal(convex_hull_xy(line), [[0, 1], [3, 4]])
+    np.testing.assert_array_equal(convex_hull_xy(np.ones((4, 2))), [[1, 1]])
