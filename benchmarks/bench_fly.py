@@ -1,12 +1,16 @@
 """The closed loop's speed and campaign figures, measured in one run.
 
-* ``demo_realtime_factor``: simulated seconds per wall second of ``fly --scene demo`` with
-  rendered vision (render → tracked or matched keypoints → eight-point/RANSAC → Eq. 4 → Eq. 6 →
-  fuzzy → PID → plant), with the default correspondences (``klt``);
+* ``startup``: imports, the world's textures and a 4-s warm-up flight, paid once per process;
+* ``demo_realtime_factor``: simulated seconds per wall second of the demo flight in a warm
+  process (the loop itself) with rendered vision (render → tracked or matched keypoints →
+  eight-point/RANSAC → Eq. 4 → Eq. 6 → fuzzy → PID → plant), default options (``klt``,
+  geometry on one frame in three);
 * ``vision_ms``: the per-frame time of each stage of that flight, median and mean over the
   camera frames, wall and process CPU (render, detect, track, match, undistort, ransac,
   homography, pose, refine, triangulate, eq6, memory, zone, control), and ``zone`` / ``control``
   again on the frame's own points alone, without the loop's memory;
+* ``fly_command``: the same flight as the command ``quadavoid fly --scene demo --vision
+  render`` in a fresh interpreter, start-up included (wall, real-time factor);
 * ``depth_rel_error_median``: |z − z_true| / z_true of the loop's points against the
   renderer's true depth, over every frame of the flight;
 * the same demo flight with the previous pipeline (``--before``: SIFT on every frame, matched
@@ -24,26 +28,36 @@ The last stdout line is one JSON object.
 
 from __future__ import annotations
 
-import argparse
-import dataclasses
-import json
-import math
-import os
-import resource
 import time
-from typing import Any
 
-import numpy as np
+_T_START = time.perf_counter()
 
-from quadavoid.datasets import load_world
-from quadavoid.sim.campaign import run_campaign
-from quadavoid.sim.controllers import FuzzyController
-from quadavoid.sim.loop import LoopOptions, fly_world
-from quadavoid.sim.vision import RenderVisionOptions
+import argparse  # noqa: E402
+import dataclasses  # noqa: E402
+import json  # noqa: E402
+import math  # noqa: E402
+import os  # noqa: E402
+import resource  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import tempfile  # noqa: E402
+from typing import Any  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from quadavoid.datasets import load_world  # noqa: E402
+from quadavoid.sim.campaign import run_campaign  # noqa: E402
+from quadavoid.sim.controllers import FuzzyController  # noqa: E402
+from quadavoid.sim.loop import LoopOptions, fly_world  # noqa: E402
+from quadavoid.sim.vision import RenderVisionOptions  # noqa: E402
+
+_IMPORT_S = time.perf_counter() - _T_START
 
 # The pipeline before tracking: SIFT with descriptors on every frame (first octave −1),
-# matched per pair, the homography test and the refinement on every inlier.
-BEFORE = RenderVisionOptions(correspondences="sift", check_rotation=True, refine_max_points=0)
+# matched per pair, the homography test and the refinement on every inlier, on every frame.
+BEFORE = RenderVisionOptions(
+    correspondences="sift", check_rotation=True, refine_max_points=0, geometry_every=1
+)
 
 
 def _children_cpu_s() -> float:
@@ -51,8 +65,37 @@ def _children_cpu_s() -> float:
     return r.ru_utime + r.ru_stime
 
 
+def startup() -> dict[str, float]:
+    """What a process pays before its first frame: the imports, the world (textures), and a
+    4-s warm-up flight (numba's cached kernels loaded, first frames rendered and tracked)."""
+    tic = time.perf_counter()
+    world = load_world("demo")
+    load = time.perf_counter() - tic
+    tic = time.perf_counter()
+    fly_world(world, LoopOptions(vision="render", timeout_s=4.0))
+    return {
+        "imports_s": _IMPORT_S,
+        "load_world_s": load,
+        "warm_up_flight_s": time.perf_counter() - tic,
+    }
+
+
+def fly_command(out: str) -> dict[str, Any]:
+    """The honest end-to-end figure: ``quadavoid fly --scene demo --vision render`` in a fresh
+    interpreter, start-up and file output included."""
+    cmd = [sys.executable, "-m", "quadavoid.cli", "fly", "--scene", "demo", "--vision", "render",
+           "--out", out, "--force", "--json"]  # fmt: skip
+    tic = time.perf_counter()
+    done = subprocess.run(cmd, capture_output=True, text=True, check=True)
+    wall = time.perf_counter() - tic
+    s = json.loads(done.stdout)
+    return {"wall_s": wall, "time_s": s["time_s"], "realtime_factor": s["time_s"] / wall,
+            "success": s["success"]}  # fmt: skip
+
+
 def profile_demo(render: RenderVisionOptions) -> dict[str, Any]:
-    """Fly the demo with render vision; speed, per-stage times, depth error, the bars."""
+    """Fly the demo with render vision in a warm process; speed, per-stage times, depth
+    error, the bars."""
     world = load_world("demo")
     options = LoopOptions(vision="render", render=render)
     cpu0, tic = time.process_time(), time.perf_counter()
@@ -150,11 +193,24 @@ def main() -> None:
 
 
 def _demo(result: dict[str, Any], before_too: bool) -> None:
+    start = startup()
+    print(
+        f"start-up: imports {start['imports_s']:.2f} s, world {start['load_world_s']:.2f} s, "
+        f"4-s warm-up flight {start['warm_up_flight_s']:.2f} s"
+    )
     demo = profile_demo(RenderVisionOptions(measure_depth=True))
     print(_line(demo["correspondences"], demo))
     for k, v in demo["vision_ms"].items():
         print(f"  {k:24s} {v}")
+    with tempfile.TemporaryDirectory() as tmp:
+        command = fly_command(os.path.join(tmp, "flight"))
+    print(
+        f"fly --scene demo --vision render, end to end: {command['wall_s']:.1f} s wall for "
+        f"{command['time_s']:.1f} s flown = {command['realtime_factor']:.2f}x real time"
+    )
     result.update(
+        startup=start,
+        fly_command=command,
         demo_realtime_factor=demo["realtime_factor"],
         demo_wall_s=demo["wall_s"],
         demo_cpu_s_per_sim_s=demo["cpu_s_per_sim_s"],

@@ -17,6 +17,7 @@ flights themselves are pure functions of their inputs, so the results do not dep
 from __future__ import annotations
 
 import contextlib
+import os
 import re
 import signal
 from collections.abc import Callable, Iterable, Iterator
@@ -121,14 +122,23 @@ def _processes(workers: int) -> Iterator[Executor]:
     pool = ProcessPoolExecutor(
         workers,
         mp_context=get_context("spawn"),
-        initializer=signal.signal,
-        initargs=(signal.SIGINT, signal.SIG_IGN),
+        initializer=_init_worker,
+        initargs=(max(1, (os.cpu_count() or 1) // workers),),
     )
     try:
         yield _Pool(pool, workers)
     finally:
         # On an interruption nothing more is started; the running tasks are abandoned.
         pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _init_worker(threads: int) -> None:
+    """A worker ignores SIGINT (see :func:`_processes`) and gives OpenCV ``threads`` threads:
+    its share of the cores, not a pool of its own per worker that would oversubscribe them."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    import cv2
+
+    cv2.setNumThreads(threads)
 
 
 class _Pool:

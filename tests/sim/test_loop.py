@@ -236,3 +236,46 @@ def test_bad_loop_options():
     with pytest.raises(OptionsError, match="unknown vision") as info:
         LoopOptions(vision="sonar")
     assert info.value.field == "vision"
+
+
+def _frames_towards_the_box(vision, n):
+    """``n`` frames 0.15 m apart (1.5 m/s at 10 Hz) along the demo's diagonal, looking along it."""
+    frames = []
+    for k in range(n):
+        state = np.zeros(16)
+        state[0:3] = [2.0 + 0.15 * k / math.sqrt(2), 2.0 + 0.15 * k / math.sqrt(2), 3.0]
+        state[8] = yaw_from_heading(math.pi / 4)
+        frames.append(vision.observe(0.1 * k, state))
+    return frames
+
+
+@pytest.mark.parametrize("every", [1, 3])
+def test_render_vision_runs_geometry_on_one_frame_in_geometry_every(every):
+    from quadavoid.sim.vision import RenderVision
+
+    options = RenderVisionOptions(geometry_every=every, measure_depth=True)
+    frames = _frames_towards_the_box(RenderVision(load_world("demo"), options=options), 14)
+    paired = [f for f in frames if f.reason != "no keyframe far enough back"]
+    assert 8 <= len(paired) <= 10 and all(f.ok for f in paired)  # a keyframe 0.6 m back
+    assert [k for k, f in enumerate(paired) if f.estimated] == list(range(0, len(paired), every))
+    for f in paired:
+        if not f.estimated:  # tracked only: no points, no depth measured
+            assert len(f.points_in_base) == 0 and f.depth_rel_error is None
+    # The estimated frames' points against the renderer's true depth.
+    err = np.concatenate([f.depth_rel_error for f in paired if f.estimated])
+    assert len(err) > 200 and np.nanmedian(err) < 0.03
+
+
+def test_memory_keeps_its_points_over_frames_without_an_estimate(demo):
+    state = np.zeros(16)
+    state[0:3] = [0.0, 0.0, 3.0]
+    state[8] = yaw_from_heading(0.0)  # looking along +x: (6, 0, 3) is dead ahead
+    T = world_from_cam(body_pose(state))
+    memory = PointMemory(LoopOptions(), demo.camera, accumulates=True)
+    pts = np.array([[6.0, 0.0, 3.0]])
+    memory.update(0.0, VisionFrame(0.0, pts, True, "", None, None, T))
+    between = VisionFrame(0.5, np.zeros((0, 3)), True, "", None, None, T, estimated=False)
+    np.testing.assert_array_equal(memory.update(0.5, between), pts)
+    assert memory.last_ok_t == 0.0  # a frame between estimates is no new estimate
+    # past memory_s, with no estimate since, the point in view must be seen again
+    assert len(memory.update(1.5, between)) == 0
