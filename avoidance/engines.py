@@ -187,6 +187,9 @@ class CompiledEngine:
         self._scalar = _kernel.evaluate_scalar
         self._batch = _kernel.evaluate_batch
         self._batch_parallel = _kernel.evaluate_batch_parallel
+        # Load the scalar kernel from numba's cache now (seconds, once per process), not at
+        # the first turn of a flight, where it would stall the loop.
+        self._scalar(0.0, 0.0, *self._args["right"])
 
     def evaluate(self, d: float, theta: float, turn: str = "right") -> Evaluation:
         """Heading change (deg) for distance ``d`` (m) and angle ``theta`` (deg)."""
