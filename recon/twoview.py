@@ -49,6 +49,7 @@ from quadavoid.recon.pose import (
 from quadavoid.recon.ransac import RansacOptions, ransac
 
 METHODS = ("paper", "refined")
+_VOTE_POINTS = 200  # inliers that choose among E's four (R, t) by cheirality
 ESTIMATORS = ("essential", "fundamental")
 REFINE_LOSSES = ("linear", "soft_l1", "huber", "cauchy", "arctan")  # scipy least_squares
 
@@ -315,7 +316,10 @@ def estimate_two_view(
         h_ratio = h_report.support / max(int(np.count_nonzero(inl)), 1)
         lap("homography")
 
-    choice = pose_from_essential(E, K1, u1[inl], u2[inl])
+    # The cheirality vote between E's four decompositions needs a clear majority, not every
+    # inlier: an evenly spaced subset of at most _VOTE_POINTS casts it.
+    vote = _evenly_spaced(np.flatnonzero(inl), _VOTE_POINTS)
+    choice = pose_from_essential(E, K1, u1[vote], u2[vote])
     R, t = choice.R, choice.t
     lap("pose")
 
@@ -325,8 +329,8 @@ def estimate_two_view(
             sampson_error_sq(E, np.hstack([n1, n2])) <= thr_n_sq * opt.refine_inlier_multiplier**2
         )
         sub = np.flatnonzero(loose)
-        if opt.refine_max_points and len(sub) > opt.refine_max_points:
-            sub = sub[np.linspace(0, len(sub) - 1, opt.refine_max_points).astype(np.int64)]
+        if opt.refine_max_points:
+            sub = _evenly_spaced(sub, opt.refine_max_points)
         R, t, _ = refine_relative_pose(
             R, t, n1[sub], n2[sub], focal, loss_scale_px=opt.max_error_px, loss=opt.refine_loss
         )
@@ -413,6 +417,13 @@ def estimate_two_view(
         cpu_s=lap.cpu,
         **common,
     )
+
+
+def _evenly_spaced(idx: np.ndarray, k: int) -> np.ndarray:
+    """At most ``k`` of the indices ``idx`` (M,), evenly spaced through them."""
+    if len(idx) <= k:
+        return idx
+    return idx[np.linspace(0, len(idx) - 1, k).astype(np.int64)]
 
 
 def fundamental_eight_point_inliers(
