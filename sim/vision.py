@@ -328,8 +328,11 @@ class RenderVisionOptions:
     # is still rendered and tracked (Lucas–Kanade needs the small steps between consecutive
     # frames) and the controller still decides on every frame, on the points the loop
     # remembers. A frame whose geometry fails is followed by another try on the next frame.
-    # 1: geometry on every frame.
-    geometry_every: int = 3
+    # 1: geometry on every frame, the default. Measured on the 30-scene render campaign
+    # (benchmarks/bench_fly.py --render-scenes 30): 3 makes the warm loop about 3x real time
+    # on the demo but cost three scenes that 1 flies (2, 25 of seed 0 collide), so the
+    # speed is not bought with safety by default.
+    geometry_every: int = 1
     # Compare each frame's points with the renderer's true depth (VisionFrame.depth_rel_error):
     # a diagnostic for benchmarks and tests; the vehicle never sees it.
     measure_depth: bool = False

@@ -74,12 +74,17 @@ def test_demo_with_rendered_vision_meets_the_bars(correspondences):
     estimated = [f for f in lf.log.frames if f.ok and f.estimated]
     err = np.concatenate([f.depth_rel_error for f in estimated])
     assert np.nanmedian(err) < 0.025
-    # Geometry on one frame in geometry_every (3), retried on the next frame after a failure:
-    # once a keyframe is far enough back, about a third of the frames carry an estimate (more
-    # where geometry failed), the others are tracked only.
+    # Geometry on one frame in geometry_every, retried on the next frame after a failure:
+    # once a keyframe is far enough back, every frame (geometry_every 1, the default) or about
+    # one in geometry_every (more where geometry failed) carries an estimate, the others are
+    # tracked only.
+    every = render.geometry_every
     looked = [r for r in lf.log if r.frame is not None]
     paired = [r for r in looked if r.reason != "no keyframe far enough back"]
-    assert len(paired) / 3 - 1 <= len(estimated) <= len(paired) / 2
+    if every == 1:
+        assert all(r.frame.estimated for r in paired if r.frame.ok)
+    else:
+        assert len(paired) / every - 1 <= len(estimated) <= len(paired) / (every - 1)
     between = [f for f in lf.log.frames if f.ok and not f.estimated]
     assert all(len(f.points_in_base) == 0 and f.depth_rel_error is None for f in between)
     # every frame's stages are timed, wall and CPU; geometry's where it ran
