@@ -397,6 +397,9 @@ def campaign(
     real: Path = Opt(None, help="Real campaign in this sequence model (reconstruct output)."),
     flights: int = Opt(30, help="Real campaign: number of blocked missions."),
     figure_format: str = Opt("png", "--figure-format", help="png, svg or pdf."),
+    keep_uncertain: bool = Opt(
+        False, "--keep-uncertain", help="Render vision: use frames whose pose is uncertain."
+    ),
     json_out: bool = json_opt(),
     force: bool = force_opt(),
 ) -> None:
@@ -416,6 +419,7 @@ def campaign(
     options = CampaignOptions(
         folder, scenes, seed, vision, workers, cluster, distribution, term.parse_names(controllers),
         resume is not None, force, real=real, flights=flights, figure_format=figure_format,
+        drop_uncertain=not keep_uncertain,
     )  # fmt: skip
     try:
         with progress(json_out) as view:

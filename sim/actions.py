@@ -302,9 +302,17 @@ class CampaignOptions:
     mission: MissionOptions = field(default_factory=MissionOptions)  # how missions are drawn
 
     figure_format: str = "png"  # of the plot: png, svg or pdf (campaign.<format>)
+    # Render vision: a frame whose pose is "uncertain" gives no points (RenderVisionOptions).
+    drop_uncertain: bool = True
 
     def __post_init__(self) -> None:
         check_figure_format(self)
+        if not isinstance(self.drop_uncertain, bool):
+            raise OptionsError(
+                "drop_uncertain", f"must be True or False, got {self.drop_uncertain!r}"
+            )
+        if not self.drop_uncertain and self.vision != "render":
+            raise OptionsError("drop_uncertain", "applies to render vision only")
         if isinstance(self.flights, bool) or not isinstance(self.flights, int) or self.flights < 1:
             raise OptionsError("flights", f"must be an integer ≥ 1, got {self.flights!r}")
         if self.real is not None and self.resume:
@@ -380,6 +388,7 @@ def campaign(options: CampaignOptions, progress: Progress | None = None) -> Camp
         distribution=options.distribution,
         executor=options.executor(),
         progress=progress,
+        drop_uncertain=options.drop_uncertain,
     )
     if options.out is None:
         result = run_campaign(options.scenes, **common)

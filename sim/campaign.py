@@ -42,6 +42,7 @@ from quadavoid.sim.journal import (
 )
 from quadavoid.sim.loop import LoopOptions, fly_world
 from quadavoid.sim.stats import paired_tests, wilson_interval
+from quadavoid.sim.vision import RenderVisionOptions
 from quadavoid.sim.wind import Wind
 
 ROW_FIELDS = (
@@ -65,9 +66,12 @@ WALL_FIELDS = ("wall_s",)
 FILES = ("flights.csv", "summary.json", "campaign.png")
 
 
-def fly_task(scene: CampaignScene, controller: str, vision: str) -> dict[str, Any]:
+def fly_task(
+    scene: CampaignScene, controller: str, vision: str, drop_uncertain: bool = True
+) -> dict[str, Any]:
     """Fly one scene with one controller (a :data:`~quadavoid.sim.controllers.CONTROLLERS`
-    name); a row of ``flights.csv``."""
+    name); a row of ``flights.csv``. ``drop_uncertain``: render vision's
+    :attr:`~quadavoid.sim.vision.RenderVisionOptions.drop_uncertain`."""
     tic = time.perf_counter()
     world = scene.world(textures=vision == "render")  # only rendered vision needs textures
     options = LoopOptions(
@@ -76,6 +80,7 @@ def fly_task(scene: CampaignScene, controller: str, vision: str) -> dict[str, An
         seed=scene.seed,
         pixel_sigma=scene.pixel_sigma,
         dropout=scene.dropout,
+        render=RenderVisionOptions(drop_uncertain=drop_uncertain),
     )
     wind = Wind.gusts(sigma=scene.gust_sigma, seed=scene.seed) if scene.gust_sigma > 0 else None
     s = fly_world(world, options, wind=wind).summary()
@@ -109,6 +114,7 @@ class SceneTask:
     scene: CampaignScene
     controllers: tuple[str, ...]
     vision: str
+    drop_uncertain: bool = True  # render vision: frames with an uncertain pose give no points
 
 
 def fly_scene(task: SceneTask) -> list[dict[str, Any]]:
@@ -117,7 +123,7 @@ def fly_scene(task: SceneTask) -> list[dict[str, Any]]:
     gap = narrowest_gap_m(task.scene.world(), radius)
     rows = []
     for c in task.controllers:
-        row = fly_task(task.scene, c, task.vision)
+        row = fly_task(task.scene, c, task.vision, task.drop_uncertain)
         row["narrowest_gap_m"] = round(gap, 3)
         rows.append(row)
     return rows
@@ -273,6 +279,7 @@ def run_campaign(
     executor: ExecutorOptions | None = None,
     journal: FlightJournal | None = None,
     progress: Callable[[str, int, int], None] | None = None,
+    drop_uncertain: bool = True,
 ) -> CampaignResult:
     """Draw ``scenes`` random scenes and fly each with every controller.
 
@@ -293,7 +300,7 @@ def run_campaign(
         if (missing := tuple(c for c in controllers if journal is None or (i, c) not in journal))
     ]
     # Drawn lazily: the executor's workers start flying while the later scenes are drawn.
-    tasks = (SceneTask(draw(i), missing, vision) for i, missing in todo)
+    tasks = (SceneTask(draw(i), missing, vision, drop_uncertain) for i, missing in todo)
     total = scenes * len(controllers)
     rows: list[dict[str, Any]] = [] if journal is None else list(journal.rows.values())
     bar = _Progress(progress, total, len(rows))
@@ -320,6 +327,8 @@ def run_campaign(
         distribution=str(distribution),
         executor=executor,
     )
+    if vision == "render":
+        summary["drop_uncertain"] = drop_uncertain
     wall = time.perf_counter() - tic
     summary["flights_flown"] = flown
     summary["flights_resumed"] = 0 if journal is None else journal.resumed
@@ -333,6 +342,7 @@ def campaign_params(
     vision: str,
     controllers: tuple[str, ...],
     distribution: str | os.PathLike[str],
+    drop_uncertain: bool = True,
 ) -> CampaignParams:
     return CampaignParams(
         scenes=scenes,
@@ -341,6 +351,7 @@ def campaign_params(
         controllers=tuple(controllers),
         distribution=str(distribution),
         distribution_sha256=file_sha256(distribution_file(distribution)),
+        drop_uncertain=drop_uncertain,
     )
 
 
@@ -366,6 +377,7 @@ def run_campaign_folder(
     progress: Callable[[str, int, int], None] | None = None,
     on_flight: Callable[[dict[str, Any]], None] | None = None,
     figure_format: str = "png",
+    drop_uncertain: bool = True,
 ) -> CampaignResult:
     """Fly a campaign into the folder ``out``: ``flights.csv``, ``summary.json``,
     ``campaign.png`` (or ``.svg``, ``.pdf``: ``figure_format``) and ``campaign.json`` (the
@@ -391,7 +403,7 @@ def run_campaign_folder(
     staging = staging_dir(out)
     if resume and not staging.is_dir():
         raise ResumeError(f"no interrupted campaign to resume for {out} (looked in {staging})")
-    params = campaign_params(scenes, seed, vision, controllers, distribution)
+    params = campaign_params(scenes, seed, vision, controllers, distribution, drop_uncertain)
     order = {c: k for k, c in enumerate(controllers)}
     try:
         with FlightJournal.open(
@@ -407,6 +419,7 @@ def run_campaign_folder(
                 journal=journal,
                 progress=progress,
                 on_flight=on_flight,
+                drop_uncertain=drop_uncertain,
             )
             journal.rewrite_sorted(lambda r: (int(r["scene"]), order[r["controller"]]))
             written = {"flights": str(out / "flights.csv"), "params": str(out / "campaign.json")}

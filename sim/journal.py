@@ -58,11 +58,13 @@ class CampaignParams:
     controllers: tuple[str, ...]
     distribution: str  # the name or path given (informative)
     distribution_sha256: str  # of the distribution file's bytes: what is compared
+    drop_uncertain: bool = True  # render vision: uncertain poses give no points
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> CampaignParams:
         names = {f.name for f in fields(cls)}
-        missing = names - set(d)
+        # drop_uncertain is newer than the format: a campaign.json without it dropped them
+        missing = names - set(d) - {"drop_uncertain"}
         if missing:
             raise ResumeError(f"{PARAMS_FILE} lacks {', '.join(sorted(missing))}")
         return cls(**{k: (tuple(d[k]) if k == "controllers" else d[k]) for k in names})
