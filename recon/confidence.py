@@ -57,10 +57,9 @@ TRANS_SIGMA_SCALE_DEG = 5.0
 INLIER_RATIO_LOW = 0.15
 INLIER_RATIO_HIGH = 0.5
 INLIERS_SCALE = 30.0
-TRI_ANGLE_SCALE_DEG = 0.5
+PARALLAX_SNR = 10.0  # the geometry factor is 1 from this parallax (p90, px) / σ_px on
+MIN_RESIDUAL_SIGMA_PX = 0.1  # σ_px below this is taken as this (no feature is that good)
 TRI_ANGLE_FLOOR = 0.5
-H_RATIO_LOW = 0.6
-H_RATIO_HIGH = 0.95
 DEFAULT_MIN_CONFIDENCE = 0.5  # the calibrated default of ``min_confidence``
 DEFAULT_MAX_ROT_SIGMA_DEG = 1.0  # an "ok" pose's rot_sigma_deg is at most this
 
@@ -98,20 +97,10 @@ def _ramp(x: float, lo: float, hi: float) -> float:
     return float(np.clip((x - lo) / (hi - lo), 0.0, 1.0))
 
 
-def assess_pose(
-    covariance: PoseCovariance | None,
-    rotation_angle_deg: float,
-    inlier_ratio: float,
-    num_inliers: int,
-    tri_angle_p90_deg: float,
-    h_inlier_ratio: float,
-) -> PoseAssessment | None:
-    """The calibrated sigmas and the confidence of one pose; None without a covariance.
-
-    ``rotation_angle_deg`` is the estimated rotation's angle (θ of the module doc).
-    """
-    if covariance is None:
-        return None
+def calibrated_covariances(
+    covariance: PoseCovariance, rotation_angle_deg: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """(Σ_R, Σ_t) in °², camera 2's axes: the calibrated covariances of the module doc."""
     deg2 = np.degrees(1.0) ** 2
     k2 = SIGMA_INFLATION**2
     extra = ROT_SIGMA_FLOOR_DEG**2 + (ROT_SIGMA_PER_DEG * rotation_angle_deg) ** 2
@@ -119,6 +108,117 @@ def assess_pose(
     B = covariance.tangent_basis
     # B Bᵀ = I − t tᵀ: the floor spreads the direction in its tangent plane only
     t_cov = covariance.trans_dir_cov * k2 * deg2 + TRANS_DIR_SIGMA_FLOOR_DEG**2 / 2.0 * (B @ B.T)
+    return rot_cov, t_cov
+
+
+def calibrated_sigmas_deg(
+    covariance: PoseCovariance, rotation_angle_deg: float
+) -> tuple[float, float]:
+    """(rot_sigma_deg, trans_dir_sigma_deg): √trace of :func:`calibrated_covariances`."""
+    rot_cov, t_cov = calibrated_covariances(covariance, rotation_angle_deg)
+    return (
+        float(np.sqrt(max(np.trace(rot_cov), 0.0))),
+        float(np.sqrt(max(np.trace(t_cov), 0.0))),
+    )
+
+
+def _rotvec_deg(R: np.ndarray) -> np.ndarray:
+    """log(R) as a rotation vector, degrees."""
+    from scipy.spatial.transform import Rotation
+
+    return np.degrees(Rotation.from_matrix(R).as_rotvec())
+
+
+@dataclass(frozen=True)
+class Competitor:
+    """A pose other than the estimate that also explains the matches (a plane's other branch).
+
+    ``rot_delta_deg`` is δ with ``R_competitor = Exp(δ) · R``, and ``trans_delta_deg`` the
+    small rotation taking the estimate's direction to the competitor's, both on camera 2's
+    axes, in degrees. ``cost_excess_px2`` is ΔC = Σ dᵢ, how much larger the competitor's
+    truncated Sampson cost Σ min(eᵢ², τ²) over all matches is (px², τ the inlier threshold);
+    ``evidence`` is the paired z-statistic of the per-match differences dᵢ,
+    Σ dᵢ / √(Σ (dᵢ − d̄)²): how many standard errors worse the competitor fits (negative: it
+    fits better), a figure that needs no noise model. ``weight`` = Φ(−z), the one-sided
+    probability that the competitor is the better pose after all.
+    """
+
+    R_cam2_from_cam1: np.ndarray
+    t_cam2_from_cam1: np.ndarray
+    rot_delta_deg: np.ndarray  # (3,)
+    trans_delta_deg: np.ndarray  # (3,)
+    cost_excess_px2: float
+    evidence: float
+    per_match_excess: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
+
+    @classmethod
+    def between(
+        cls, R: np.ndarray, t: np.ndarray, Rc: np.ndarray, tc: np.ndarray, d: np.ndarray
+    ) -> Competitor:
+        """The competitor (Rc, tc) of the estimate (R, t), d its per-match cost excess."""
+        excess = float(np.sum(d))
+        spread = float(np.sqrt(np.sum((d - np.mean(d)) ** 2))) if len(d) else 0.0
+        z = excess / spread if spread > 0 else 0.0
+        axis = np.cross(t, tc)
+        na = np.linalg.norm(axis)
+        ang = float(np.degrees(np.arctan2(na, float(t @ tc))))
+        t_delta = axis / na * ang if na > 0 else np.zeros(3)
+        return cls(Rc, tc, _rotvec_deg(Rc @ R.T), t_delta, excess, z, np.asarray(d))
+
+    @property
+    def rot_diff_deg(self) -> float:
+        return float(np.linalg.norm(self.rot_delta_deg))
+
+    @property
+    def trans_dir_diff_deg(self) -> float:
+        return float(np.linalg.norm(self.trans_delta_deg))
+
+    @property
+    def weight(self) -> float:
+        from math import erfc, sqrt
+
+        return 0.5 * erfc(self.evidence / sqrt(2.0))
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "rot_diff_deg": self.rot_diff_deg,
+            "trans_dir_diff_deg": self.trans_dir_diff_deg,
+            "cost_excess_px2": self.cost_excess_px2,
+            "evidence": self.evidence,
+            "weight": self.weight,
+        }
+
+
+def parallax_factor(tri_angle_p90_deg: float, focal_px: float, residual_sigma_px: float) -> float:
+    """Is there parallax? The 90th-percentile ray angle as image motion, px, over the noise."""
+    parallax_px = focal_px * float(np.tan(np.radians(tri_angle_p90_deg)))
+    snr = parallax_px / max(residual_sigma_px, MIN_RESIDUAL_SIGMA_PX)
+    return max(TRI_ANGLE_FLOOR, min(1.0, snr / PARALLAX_SNR))
+
+
+def assess_pose(
+    covariance: PoseCovariance | None,
+    rotation_angle_deg: float,
+    inlier_ratio: float,
+    num_inliers: int,
+    tri_angle_p90_deg: float,
+    focal_px: float,
+    competitor: Competitor | None = None,
+) -> PoseAssessment | None:
+    """The calibrated sigmas and the confidence of one pose; None without a covariance.
+
+    ``rotation_angle_deg`` is the estimated rotation's angle (θ of the module doc);
+    ``focal_px`` the focal length (turns ray angles into pixels); ``competitor`` the best
+    distinct competing pose, if any: its weight w adds w·ΔΔᵀ to both covariances (the
+    second moment about the estimate of a pose that is the competitor with probability w).
+    """
+    if covariance is None:
+        return None
+    rot_cov, t_cov = calibrated_covariances(covariance, rotation_angle_deg)
+    if competitor is not None:
+        w = competitor.weight
+        rot_cov = rot_cov + w * np.outer(competitor.rot_delta_deg, competitor.rot_delta_deg)
+        t_cov = t_cov + w * np.outer(competitor.trans_delta_deg, competitor.trans_delta_deg)
     rot_sigma = float(np.sqrt(max(np.trace(rot_cov), 0.0)))
     t_sigma = float(np.sqrt(max(np.trace(t_cov), 0.0)))
     factors = {
@@ -126,8 +226,7 @@ def assess_pose(
         "direction": 1.0 / (1.0 + (t_sigma / TRANS_SIGMA_SCALE_DEG) ** 2),
         "support": _ramp(inlier_ratio, INLIER_RATIO_LOW, INLIER_RATIO_HIGH)
         * (1.0 - float(np.exp(-num_inliers / INLIERS_SCALE))),
-        "geometry": max(TRI_ANGLE_FLOOR, min(1.0, tri_angle_p90_deg / TRI_ANGLE_SCALE_DEG)),
-        "epipolar": 1.0 - _ramp(h_inlier_ratio, H_RATIO_LOW, H_RATIO_HIGH),
+        "geometry": parallax_factor(tri_angle_p90_deg, focal_px, covariance.residual_sigma_px),
     }
     conf = float(np.prod(list(factors.values())))
     return PoseAssessment(

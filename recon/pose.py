@@ -310,3 +310,39 @@ def relative_pose_covariance(
     cov = sigma2 * np.linalg.inv(JtJ)
     cov = 0.5 * (cov + cov.T)
     return PoseCovariance(cov, B, float(np.sqrt(sigma2)), n, float(s[0] / s[-1]))
+
+
+def homography_poses(
+    H: np.ndarray, K1: np.ndarray, K2: np.ndarray
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The (R, unit t) a homography of undistorted pixels decomposes into, distinct rotations.
+
+    A plane n·X = d seen from two cameras gives H ~ K2 (R + t nᵀ/d) K1⁻¹ (H&Z Result 13.1);
+    its Euclidean decomposition (Malis and Vargas 2007, ``cv2.decomposeHomographyMat``) has
+    two physically distinct solutions, the two-fold ambiguity of a planar scene, each listed
+    once (±t, n give the same R). Far points (H ≈ K2 R K1⁻¹) give two nearly equal rotations
+    and a translation the homography does not determine.
+    """
+    import cv2
+
+    Hn = np.linalg.inv(K2) @ np.asarray(H, dtype=np.float64) @ K1
+    s = np.linalg.svd(Hn, compute_uv=False)
+    if not np.all(np.isfinite(s)) or s[1] <= 0:
+        return []
+    _, Rs, Ts, _ = cv2.decomposeHomographyMat(Hn / s[1], np.eye(3))  # σ₂(R + t nᵀ/d) = 1
+    out: list[tuple[np.ndarray, np.ndarray]] = []
+    for R, t in zip(Rs, Ts, strict=True):
+        R = np.asarray(R, dtype=np.float64)
+        t = np.asarray(t, dtype=np.float64).ravel()
+        if any(np.allclose(R, Q, atol=1e-9) for Q, _ in out):
+            continue
+        nt = np.linalg.norm(t)
+        # a zero t (a pure rotation): any direction is as good, take the optical axis
+        out.append((R, t / nt if nt > 1e-12 else np.array([0.0, 0.0, 1.0])))
+    return out
+
+
+def rotation_angle_deg(R_a: np.ndarray, R_b: np.ndarray) -> float:
+    """The geodesic angle between two rotations, degrees."""
+    c = (np.trace(np.asarray(R_a) @ np.asarray(R_b).T) - 1.0) / 2.0
+    return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))

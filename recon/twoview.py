@@ -24,8 +24,10 @@ from quadavoid.progress import Laps
 from quadavoid.recon.confidence import (
     DEFAULT_MAX_ROT_SIGMA_DEG,
     DEFAULT_MIN_CONFIDENCE,
+    Competitor,
     PoseAssessment,
     assess_pose,
+    calibrated_sigmas_deg,
     status_from,
 )
 from quadavoid.recon.epipolar import (
@@ -39,10 +41,12 @@ from quadavoid.recon.errors import ReconstructionError
 from quadavoid.recon.features import Features, MatchOptions, match_features
 from quadavoid.recon.pose import (
     PoseCovariance,
+    homography_poses,
     pose_from_essential,
     projection_from_KRt,
     refine_relative_pose,
     relative_pose_covariance,
+    rotation_angle_deg,
     triangulate_linear,
     triangulation_angles,
 )
@@ -156,6 +160,9 @@ class TwoViewResult:
     inlier_ratio: float | None = None  # epipolar inliers / matches
     tri_angle_deg: dict[str, float] | None = None  # p10, p50, p90 of the inliers' ray angles
     assessment: PoseAssessment | None = None  # sigmas (calibrated), confidence, status rule
+    # The best distinct pose the homography's decomposition leads to (:func:`plane_competitor`):
+    # the evidence against it drives the confidence's "ambiguity" factor; None without one.
+    competitor: Competitor | None = None
     time_s: dict[str, float] = field(default_factory=dict)  # per-stage wall times
     cpu_s: dict[str, float] = field(default_factory=dict)  # per-stage process CPU times
 
@@ -189,6 +196,7 @@ class TwoViewResult:
             "num_trials": self.num_trials,
             "inlier_ratio": self.inlier_ratio,
             "tri_angle_deg": self.tri_angle_deg,
+            "competitor": None if self.competitor is None else self.competitor.to_dict(),
             **_assessment_fields(self.assessment),
             "time_s": dict(self.time_s),
         }
@@ -307,12 +315,14 @@ def estimate_two_view(
     # 300 trials suffice: only an H explaining ≥ 90 % of ≥ 50 % inliers matters, and at that
     # ratio 99.9 % confidence needs ~50 four-point samples (H&Z Eq. 4.18).
     h_ratio = 0.0
+    H = None
     if opt.check_rotation:
         h_opt = RansacOptions(
             max_error=opt.max_error_px, confidence=opt.confidence, max_num_trials=300
         )
         h_report = ransac(HomographyEstimator(), np.hstack([u1, u2]), h_opt, rng)
         h_ratio = h_report.support / max(int(np.count_nonzero(inl)), 1)
+        H = h_report.model if h_report.success else None
         lap("homography")
 
     choice = pose_from_essential(E, K1, u1[inl], u2[inl])
@@ -339,9 +349,17 @@ def estimate_two_view(
             choice = pose_from_essential(E, K1, u1[inl], u2[inl])
             R, t = choice.R, choice.t
         lap("refine")
-    num_inliers = int(np.count_nonzero(inl))
     cov = relative_pose_covariance(R, t, n1[inl], n2[inl], focal)
     lap("covariance")
+    # The other branch of a plane (or of the far points) the homography describes: refined,
+    # it is either the estimate again or a distinct pose whose fit, better or worse, weighs
+    # in the reported covariance (recon.confidence.Competitor). It never replaces the
+    # estimate: on templeRing's repeated columns a branch 23° off fits three times the matches.
+    competitor = None
+    if H is not None and cov is not None:
+        competitor = plane_competitor(H, K1, K2, R, t, n1, n2, focal, opt, cov)
+        lap("competitor")
+    num_inliers = int(np.count_nonzero(inl))
 
     # Eq. 1 and Eq. 3–4 on the inliers, then keep points in front, well reprojected and with
     # enough parallax.
@@ -390,9 +408,9 @@ def estimate_two_view(
     inlier_ratio = num_inliers / n
     tri = angles[front]
     tri_q = {f"p{q}": float(np.percentile(tri, q)) for q in (10, 50, 90)}
-    angle_deg = float(np.degrees(np.arccos(np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0))))
+    angle_deg = rotation_angle_deg(R, np.eye(3))
     assessment = assess_pose(
-        cov, angle_deg, inlier_ratio, num_inliers, tri_q["p90"], float(h_ratio)
+        cov, angle_deg, inlier_ratio, num_inliers, tri_q["p90"], focal, competitor
     )
     status, reason = status_from(assessment, opt.min_confidence, opt.max_rot_sigma_deg)
     return TwoViewResult(
@@ -409,10 +427,74 @@ def estimate_two_view(
         points_in_cam1=X[keep],
         point_match_index=idx[keep],
         reproj_rms_px=rms,
+        competitor=competitor,
         time_s=times,
         cpu_s=lap.cpu,
         **common,
     )
+
+
+COMPETITOR_MAX_POINTS = 200  # points the competitor's refinement runs on (evenly spaced)
+DISTINCT_SIGMAS = 3.0  # a competitor within this many calibrated σ is the estimate itself
+
+
+def plane_competitor(
+    H: np.ndarray,
+    K1: np.ndarray,
+    K2: np.ndarray,
+    R: np.ndarray,
+    t: np.ndarray,
+    n1: np.ndarray,
+    n2: np.ndarray,
+    focal: float,
+    opt: TwoViewOptions,
+    cov: PoseCovariance,
+) -> Competitor | None:
+    """The best pose distinct from (R, t) that a branch of H's decomposition refines to.
+
+    A scene that is (mostly) one plane, or whose matches are mostly far points, is explained by
+    a homography; its Euclidean decomposition has two branches (:func:`homography_poses`). Each
+    branch is refined over the Sampson error like the estimate (on the matches near either
+    model); one that converges within ``DISTINCT_SIGMAS`` calibrated σ of (R, t) is the
+    estimate itself. Of the others, the one with the lowest truncated Sampson cost over all
+    matches is returned: the evidence against it says whether the matches decide between the
+    two. Forward motion through a street gives a homography of the road or of the far points
+    that explains 70–85 % of the matches, yet its other branch loses hundreds of px² of cost
+    on the rest: no ambiguity, where an H/F inlier ratio alone would call one.
+    """
+    data = np.hstack([n1, n2])
+    thr_sq = (opt.max_error_px / focal) ** 2
+    loose_sq = thr_sq * opt.refine_inlier_multiplier**2
+
+    def costs(Rx: np.ndarray, tx: np.ndarray) -> np.ndarray:
+        e = sampson_error_sq(essential_from_pose(Rx, tx), data)
+        return np.minimum(e, thr_sq) * focal**2
+
+    c_ours = costs(R, t)
+    near_ours = sampson_error_sq(essential_from_pose(R, t), data) <= loose_sq
+    rot_sigma, t_sigma = calibrated_sigmas_deg(cov, rotation_angle_deg(R, np.eye(3)))
+    best: Competitor | None = None
+    for Rk, tk in homography_poses(H, K1, K2):
+        near = near_ours | (sampson_error_sq(essential_from_pose(Rk, tk), data) <= loose_sq)
+        sub = np.flatnonzero(near)
+        if len(sub) < 8:
+            continue
+        if len(sub) > COMPETITOR_MAX_POINTS:
+            sub = sub[np.linspace(0, len(sub) - 1, COMPETITOR_MAX_POINTS).astype(np.int64)]
+        Rc, tc, _ = refine_relative_pose(
+            Rk, tk, n1[sub], n2[sub], focal, loss_scale_px=opt.max_error_px, loss=opt.refine_loss
+        )
+        # ±t give the same E: keep the sign nearer the estimate (cheirality decides later)
+        tc = tc if float(tc @ t) >= 0 else -tc
+        cand = Competitor.between(R, t, Rc, tc, costs(Rc, tc) - c_ours)
+        if (
+            cand.rot_diff_deg <= DISTINCT_SIGMAS * rot_sigma
+            and cand.trans_dir_diff_deg <= DISTINCT_SIGMAS * t_sigma
+        ):
+            continue  # converged to the estimate
+        if best is None or cand.cost_excess_px2 < best.cost_excess_px2:
+            best = cand
+    return best
 
 
 def fundamental_eight_point_inliers(
