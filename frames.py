@@ -127,3 +127,21 @@ def invert_pose(T: np.ndarray) -> np.ndarray:
     t = T[..., :3, 3]
     Rt = np.swapaxes(R, -1, -2)
     return pose_matrix(Rt, -np.einsum("...ij,...j->...i", Rt, t))
+
+
+def look_at(centre: np.ndarray, target: np.ndarray, up: np.ndarray = (0.0, 0.0, 1.0)) -> np.ndarray:
+    """``T_world_from_cam`` (4, 4) of a camera at ``centre`` looking at ``target``.
+
+    The camera frame is the optical one (x right, y down, z forward); ``up`` (world) is the
+    direction that appears up in the image. Raises ValueError when the view is along ``up``.
+    """
+    c = np.asarray(centre, dtype=np.float64)
+    z = np.asarray(target, dtype=np.float64) - c
+    z /= np.linalg.norm(z)
+    x = np.cross(z, np.asarray(up, dtype=np.float64))
+    nx = np.linalg.norm(x)
+    if nx < 1e-9:
+        raise ValueError("look_at: the viewing direction is parallel to up")
+    x /= nx
+    y = np.cross(z, x)
+    return pose_matrix(np.column_stack([x, y, z]), c)

@@ -334,6 +334,8 @@ def homography_poses(
     for R, t in zip(Rs, Ts, strict=True):
         R = np.asarray(R, dtype=np.float64)
         t = np.asarray(t, dtype=np.float64).ravel()
+        if not np.all(np.isfinite(R)) or np.linalg.det(R) < 0.5:
+            continue  # a degenerate H can decompose into a reflection: no pose
         if any(np.allclose(R, Q, atol=1e-9) for Q, _ in out):
             continue
         nt = np.linalg.norm(t)
