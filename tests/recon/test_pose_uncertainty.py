@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from quadavoid.recon.confidence import PoseAssessment, assess_pose, status_from
+from quadavoid.recon.confidence import Competitor, PoseAssessment, assess_pose, status_from
 from quadavoid.recon.pose import (
     refine_relative_pose,
     relative_pose_covariance,
@@ -89,13 +89,41 @@ def test_confidence_rule():
     cov = relative_pose_covariance(
         R, t, x1 + rng.normal(0, n, x1.shape), x2 + rng.normal(0, n, x2.shape), F_PX
     )
-    good = assess_pose(cov, 5.5, 0.9, 120, 5.0, 0.3)
+    good = assess_pose(cov, 5.5, 0.9, 120, 5.0, F_PX)
     assert isinstance(good, PoseAssessment)
     assert 0.0 <= good.confidence <= 1.0
     assert status_from(good, 0.5, 1.0)[0] == "ok"
-    # an H explaining every match, or a tenth of the matches agreeing: not to be trusted
-    assert assess_pose(cov, 5.5, 0.9, 120, 5.0, 1.0).confidence == 0.0
-    assert status_from(assess_pose(cov, 5.5, 0.1, 12, 5.0, 0.3), 0.5, 1.0)[0] == "uncertain"
+    # a tenth of the matches agreeing: not to be trusted
+    assert status_from(assess_pose(cov, 5.5, 0.1, 12, 5.0, F_PX), 0.5, 1.0)[0] == "uncertain"
     assert status_from(None, 0.5, 1.0)[0] == "uncertain"
     # reported degrees are the covariance's radians
     assert good.rot_sigma_deg >= np.degrees(cov.rot_sigma_rad) * 0.999
+    # parallax of 0.05° at f = 500 px is 0.44 px, ~1.5 noise σ: the factor is at its floor
+    # (0.5); 5° is 44 px, far above ten σ: 1
+    assert assess_pose(cov, 5.5, 0.9, 120, 0.05, F_PX).factors["geometry"] == 0.5
+    assert good.factors["geometry"] == 1.0
+
+
+def test_a_competitor_that_fits_as_well_widens_the_covariance_by_its_distance():
+    rng = np.random.default_rng(1)
+    R, t, x1, x2 = _scene(rng)
+    n = 0.3 / F_PX
+    cov = relative_pose_covariance(
+        R, t, x1 + rng.normal(0, n, x1.shape), x2 + rng.normal(0, n, x2.shape), F_PX
+    )
+    Rc = rotation_from_vector(np.radians([0.0, 10.0, 0.0])) @ R  # 10° about camera 2's y
+    alone = assess_pose(cov, 5.5, 0.9, 120, 5.0, F_PX)
+    # per-match cost differences: the competitor fits worse by 10 standard errors, or better
+    worse = Competitor.between(R, t, Rc, t, rng.normal(0.1, 0.1, 100))
+    better = Competitor.between(R, t, Rc, t, rng.normal(-0.1, 0.1, 100))
+    assert worse.evidence == pytest.approx(10.0, rel=0.3)
+    assert worse.rot_diff_deg == pytest.approx(10.0, abs=1e-6)
+    assert better.weight > 0.999 and worse.weight < 1e-6
+    # a rejected competitor changes nothing; a better one is where the pose may well be: the
+    # second moment about the estimate holds its 10° (√(σ² + w·10²))
+    assert assess_pose(cov, 5.5, 0.9, 120, 5.0, F_PX, worse).rot_sigma_deg == pytest.approx(
+        alone.rot_sigma_deg, rel=1e-3
+    )
+    wide = assess_pose(cov, 5.5, 0.9, 120, 5.0, F_PX, better)
+    assert wide.rot_sigma_deg == pytest.approx(np.hypot(alone.rot_sigma_deg, 10.0), rel=1e-3)
+    assert status_from(wide, 0.5, 1.0)[0] == "uncertain"
