@@ -1,13 +1,15 @@
 """Calibration of the two-view pose uncertainty against ground truth.
 
-    python benchmarks/calib_pose_uncertainty.py                 # all sets (~10 min, 2 busy cores)
+    python benchmarks/calib_pose_uncertainty.py                 # all sets (~15 min, 2 busy cores)
     python benchmarks/calib_pose_uncertainty.py --quick         # gaps 1 and 3 only
     python benchmarks/calib_pose_uncertainty.py --records r.json  # also keep every pair's record
 
 Sets: the shared KITTI chunk and templeRing (pairs (i, i+g) for gaps g = 1, 3, 5, and 8 on
 templeRing, the widest baselines), the built-in demo scene rendered with its textures, and the
 same scene rendered weakly textured (blurred and noisy: few, poor matches) and untextured
-(flat grey faces). For each pose
+(flat grey faces), and the hard ring sets of ``datasets.ring`` (an untextured, a weakly and a
+repetitively textured object, 16 views 22.5° apart; wide baselines, 24 views paired 30–60°
+apart, textured and weak). For each pose
 estimated: the true rotation error |δ| (geodesic angle) against the reported
 ``rot_sigma_deg`` (√trace of the calibrated covariance, the predicted RMS error angle), the
 Mahalanobis distance of δ under the 3×3 covariance (χ² with 3 degrees of freedom), and the same
@@ -140,11 +142,43 @@ def rendered_scene(folder: Path, name: str):
     return datasets.load_scene(folder)
 
 
+class RingScene:
+    """Views of ``datasets.ring`` as a scene: ``image(k)``, ``names``, ``camera``, ``poses``."""
+
+    def __init__(self, texture: str, views: int):
+        from quadavoid.datasets.ring import render_views, ring_poses, ring_world
+
+        world = ring_world(texture)
+        self.poses = ring_poses(views)
+        self._images = render_views(world, self.poses)
+        self.names = [f"view{k}" for k in range(views)]
+        self.camera = world.camera
+
+    def image(self, k: int) -> np.ndarray:
+        return self._images[k]
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+
+# ring sets: (texture, views, gaps); 24 views are 15° apart, so gaps 2–4 are 30–60°
+RING_SETS = {
+    "ring_flat": ("flat", 16, [1]),
+    "ring_weak": ("weak", 16, [1]),
+    "ring_repetitive": ("repetitive", 16, [1]),
+    "ring_wide": ("textured", 24, [2, 3, 4]),
+    "ring_wide_weak": ("weak", 24, [2, 3, 4]),
+}
+REAL_SETS = ("kitti", "temple")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--records", type=Path, default=None)
-    ap.add_argument("--sets", default="kitti,temple,demo,demo_weak,demo_flat")
+    ap.add_argument(
+        "--sets", default="kitti,temple,demo,demo_weak,demo_flat," + ",".join(RING_SETS)
+    )
     ap.add_argument(
         "--from-records", type=Path, default=None, help="recompute the figures of a --records file"
     )
@@ -164,6 +198,9 @@ def main(argv: list[str] | None = None) -> int:
             elif name == "temple":
                 scene = datasets.load_scene(DATA / "middlebury_templeRing")
                 g = gaps if args.quick else [*gaps, 8]
+            elif name in RING_SETS:
+                texture, views, g = RING_SETS[name]
+                scene = RingScene(texture, views)
             else:
                 scene = rendered_scene(Path(tmp) / name, name)
                 g = gaps
@@ -190,6 +227,12 @@ def main(argv: list[str] | None = None) -> int:
     real = [r for r in ok if r["set"] in ("kitti", "temple")]
     figures["real_ok"] = coverage(real)
     figures["real_ok_max_rot_err_deg"] = max((r["rot_err_deg"] for r in real), default=None)
+    figures["ok_max_rot_err_deg"] = max((r["rot_err_deg"] for r in ok), default=None)
+    consecutive = [r for r in records if r["set"] == "kitti" and r["gap"] == 1]
+    figures["kitti_consecutive_ok"] = [
+        sum(r["status"] == "ok" for r in consecutive),
+        len(consecutive),
+    ]
     # The trade-off of min_confidence (max_rot_sigma_deg at its default) on the real sets.
     sweep = {}
     for m in (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8):
