@@ -15,23 +15,39 @@ better), c = ``ROT_SIGMA_PER_DEG`` (a relative error of the rotation angle, as a
 the focal length gives) and σ_t0 = ``TRANS_DIR_SIGMA_FLOOR_DEG``. ``rot_sigma_deg`` and
 ``trans_dir_sigma_deg`` are √trace of these: the predicted RMS of the error angle.
 
-Confidence. The covariance assumes that the inliers are right; it says nothing of a pose in
-the wrong basin (a twisted pair, a plane's two-fold ambiguity, matches agreeing on a wrong
-geometry). The confidence multiplies five factors in [0, 1], each one question a
-photogrammetrist asks of a pair:
+Competitor. A pose can sit in the wrong basin (a plane's two-fold ambiguity, matches agreeing
+on a wrong geometry), where its first-order covariance says nothing. Each branch of the
+decomposition of the pair's best homography is refined like the estimate
+(:func:`quadavoid.recon.twoview.plane_competitor`); a branch that converges elsewhere is a
+:class:`Competitor`, with the paired z-statistic of its per-match cost excess as evidence and
+weight w = Φ(−z), the probability that it is the better pose after all. The reported
+covariances are the second moments about the estimate of "the estimate, or the competitor
+with probability w"::
+
+    Σ_R ← Σ_R + w · δ δᵀ,    Σ_t ← Σ_t + w · β βᵀ      (δ, β: the competitor's offsets, °)
+
+A competitor rejected by the matches (KITTI: the road plane's other branch, 0.3–8° away, fits
+the off-road matches 9–50 standard errors worse) changes nothing; one that fits as well or
+better (a rendered end wall, templeRing's repeated columns) widens σ by its distance, and the
+pose comes out ``uncertain`` through ``precision`` and ``max_rot_sigma_deg``. The estimate is
+never replaced by a better-fitting competitor: on templeRing such a branch was 23° wrong.
+
+Confidence: the product of four factors in [0, 1], each one question a photogrammetrist asks
+of a pair:
 
 - ``precision``: ``1 / (1 + (σ_R / ROT_SIGMA_SCALE_DEG)²)``, the rotation determined?
 - ``direction``: ``1 / (1 + (σ_t / TRANS_SIGMA_SCALE_DEG)²)``, the baseline's direction?
 - ``support``: do most matches agree? The inlier ratio ramped from ``INLIER_RATIO_LOW`` (0) to
   ``INLIER_RATIO_HIGH`` (1), times ``1 − exp(−n / INLIERS_SCALE)`` for n inliers.
-- ``geometry``: is there parallax? The 90th percentile of the inliers' ray angles over
-  ``TRI_ANGLE_SCALE_DEG``, capped at 1 and floored at ``TRI_ANGLE_FLOOR``: near points must
-  see the baseline (a pure rotation has none); the median is not used, since a forward motion
-  through a street (far points, tenths of a degree) gives an excellent rotation.
-- ``epipolar``: is the scene more than one plane? 1 up to an H/F inlier ratio of
-  ``H_RATIO_LOW``, falling linearly to 0 at ``H_RATIO_HIGH``. On a dominant plane the
-  eight-point F is degenerate and E has a two-fold ambiguity: the calibration's largest
-  errors among otherwise confident pairs (4–6° on a rendered end wall) all had H/F ≥ 0.7.
+- ``geometry``: is there parallax? The 90th percentile of the inliers' ray angles as image
+  motion (f·tan, px) over ``PARALLAX_SNR`` residual σ, capped at 1 and floored at
+  ``TRI_ANGLE_FLOOR``. Judged against the noise, not as an angle: a forward motion sees its
+  near points under small ray angles (the parallax of a point grows with its distance from
+  the epipole, which is inside the image), yet KITTI's 0.25° at f = 718 px is 3 px, twenty
+  times its 0.14 px residuals.
+
+(The H/F inlier ratio is no factor: forward motion through a street gives 0.7–0.85 because
+the road and the far points fit one homography within a pixel, with poses 0.02° right.)
 
 Status (:func:`status_from`): ``uncertain`` when the confidence is below ``min_confidence`` or
 ``rot_sigma_deg`` exceeds ``max_rot_sigma_deg``, else ``ok``; ``failed`` (no pose) is decided

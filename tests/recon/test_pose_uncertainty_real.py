@@ -46,3 +46,15 @@ def test_sigmas_cover_the_true_rotation_errors_and_ok_is_never_far_off(dataset):
     assert err.max() < 5.0, err.max()  # measured 0.49°
     uncertain = [e for status, e, _ in rows if status == "uncertain"]
     assert max(uncertain) > 5.0  # the rule has something to catch here (measured 48°)
+
+
+@pytest.mark.slow
+@pytest.mark.data
+def test_forward_motion_is_not_mistaken_for_a_plane(dataset):
+    # KITTI's first frames: a slow car, a homography of the road and the far points explains
+    # 70–85 % of the matches, yet every rotation is within 0.03° of the ground truth. Judged
+    # by the H/F ratio and an absolute ray angle 7 of these 9 pairs came out uncertain; the
+    # road plane's other branch, refined, fits the off-road matches far worse: all are ok.
+    rows = _errors(dataset(KITTI), [(i, i + 1) for i in range(9)])
+    assert [status for status, _, _ in rows] == ["ok"] * 9
+    assert max(e for _, e, _ in rows) < 0.1
