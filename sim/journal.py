@@ -67,7 +67,7 @@ class CampaignParams:
         missing = names - set(d) - {"drop_uncertain"}
         if missing:
             raise ResumeError(f"{PARAMS_FILE} lacks {', '.join(sorted(missing))}")
-        return cls(**{k: (tuple(d[k]) if k == "controllers" else d[k]) for k in names})
+        return cls(**{k: (tuple(d[k]) if k == "controllers" else d[k]) for k in names if k in d})
 
     def to_dict(self) -> dict[str, Any]:
         return dict(asdict(self), controllers=list(self.controllers))
