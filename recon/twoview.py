@@ -355,8 +355,10 @@ def estimate_two_view(
     # it is either the estimate again or a distinct pose whose fit, better or worse, weighs
     # in the reported covariance (recon.confidence.Competitor). It never replaces the
     # estimate: on templeRing's repeated columns a branch 23° off fits three times the matches.
+    # Only a refined estimate is compared (a refined branch would beat an unrefined "paper"
+    # pose in its own basin).
     competitor = None
-    if H is not None and cov is not None:
+    if refined and H is not None and cov is not None:
         competitor = plane_competitor(H, K1, K2, R, t, n1, n2, focal, opt, cov)
         lap("competitor")
     num_inliers = int(np.count_nonzero(inl))

@@ -57,7 +57,7 @@ def test_object_on_a_ring_of_16_views_is_never_confidently_wrong(texture):
     assert len(pairs) == 16
     _check(pairs)
     # the inputs are hard: the pipeline does estimate poses on them, and some are far off
-    # (measured: flat 4 of 7 poses ≥ 10° wrong, repetitive 12 of 13 ≥ 2°, weak up to 3.6°)
+    # (measured: flat poses up to 14° wrong, repetitive up to 41°, weak up to 3.6°)
     errs = [p.rot_err_deg for p in pairs if p.result.has_pose]
     assert errs and max(errs) > 2.0
 
