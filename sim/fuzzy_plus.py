@@ -1,7 +1,7 @@
 """``fuzzy-plus``: the paper's controller (zone, Fig. 4, Table 2) with switchable additions.
 
 The paper's fuzzy output depends only on (d, θ) of the nearest point B and the side on α1 > α2.
-Five additions, each a switch of :class:`FuzzyPlusOptions` so that a campaign can measure what
+Six additions, each a switch of :class:`FuzzyPlusOptions` so that a campaign can measure what
 each one buys (all off is the paper's controller with its side hysteresis, ``fuzzy``):
 
 * ``feasibility`` — a side is taken only if it can be flown: no point of the zone lies within
@@ -25,6 +25,17 @@ each one buys (all off is the paper's controller with its side hysteresis, ``fuz
   width); the command is held to at most ``max_overturn_deg`` beyond the heading that clears
   the zone's edge on the chosen side (as ``extent``), which shortens the detour round a narrow
   obstacle.
+* ``path_check`` — the command is flown forward before it is sent: the vehicle cannot stop (it
+  cruises at ``cruise_speed_mps`` along its heading) and turns at most at v / r, so the path
+  it will fly over the next ``path_horizon_s`` is an arc from the current heading to the
+  command, then a straight line. That path is checked against every point the controller was
+  given near the flight altitude (the zone's obstacles and the others, those beside and behind
+  the camera that memory keeps included). When it comes closer than ``clearance_m`` to them,
+  the heading nearest the command whose path keeps that clearance (a 360° fan, every
+  ``path_step_deg``) is flown instead; when none does, the one whose path stays farthest away.
+  This covers what the zone of the nearest obstacle cannot see: a late switch of side that
+  needs a turn wider than the space left, the next obstacle on the way out of a turn, a point
+  the vehicle has already passed and would turn back into.
 """
 
 from __future__ import annotations
@@ -46,7 +57,14 @@ from quadavoid.errors import OptionsError
 from quadavoid.frames import heading_from_yaw, wrap_angle
 from quadavoid.sim.params import SimulationError
 
-SWITCHES = ("feasibility", "extent", "obstacle_hysteresis", "top", "economy")  # all on by default
+SWITCHES = (
+    "feasibility",
+    "extent",
+    "obstacle_hysteresis",
+    "top",
+    "economy",
+    "path_check",
+)  # all on by default
 
 
 @dataclass(frozen=True)
@@ -58,6 +76,7 @@ class FuzzyPlusOptions:
     obstacle_hysteresis: bool = True
     top: bool = True
     economy: bool = True
+    path_check: bool = True
     # The paper controller's side hysteresis and corridor (sim.controllers.FuzzyOptions).
     commit_release_s: float = 1.0
     switch_margin_deg: float = 10.0
@@ -76,12 +95,24 @@ class FuzzyPlusOptions:
     slab_above_m: float = 1.0  # top: and up to this above it
     fly_over_m: float = 0.8  # top: a zone whose top is this far under the altitude is flown over
     max_overturn_deg: float = 15.0  # economy: the most the command turns past the clearing heading
+    # path_check: the speed the vehicle cruises at (sim.params.Gains.cruise_speed), how far
+    # ahead its path is flown, the fan of headings tried, the points' height band (± this about
+    # the altitude: the vehicle's 0.3 m radius + 0.5 m, as clearance_m) and how many points
+    # must be that close (a lone noisy point does not close a heading).
+    cruise_speed_mps: float = 1.5
+    path_horizon_s: float = 3.0
+    path_step_deg: float = 5.0
+    path_band_m: float = 0.8
+    path_min_points: int = 3
 
     def __post_init__(self) -> None:
         for name in SWITCHES:
             if not isinstance(getattr(self, name), bool):
                 raise OptionsError(f"fuzzy_plus.{name}", "must be true or false")
-        for name in ("corridor_half_width_m", "turn_radius_m", "slab_below_m", "slab_above_m"):
+        for name in (
+            "corridor_half_width_m", "turn_radius_m", "slab_below_m", "slab_above_m",
+            "cruise_speed_mps", "path_horizon_s", "path_step_deg", "path_band_m",
+        ):  # fmt: skip
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise OptionsError(f"fuzzy_plus.{name}", f"must be finite and > 0, got {v}")
@@ -92,6 +123,9 @@ class FuzzyPlusOptions:
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise OptionsError(f"fuzzy_plus.{name}", f"must be finite and ≥ 0, got {v}")
+        k = self.path_min_points
+        if isinstance(k, bool) or not isinstance(k, int) or k < 1:
+            raise OptionsError("fuzzy_plus.path_min_points", f"must be an integer ≥ 1, got {k}")
 
     def only(self, *switches: str) -> FuzzyPlusOptions:
         """These options with exactly ``switches`` on (the ablation's rows)."""
@@ -116,6 +150,29 @@ def _min_distance(a: np.ndarray, b: np.ndarray, cap: int = 150) -> float:
     b = b[:: max(1, len(b) // cap), :2]
     diff = a[:, None, :] - b[None, :, :]
     return float(np.sqrt((diff**2).sum(axis=2)).min())
+
+
+def flown_paths(
+    position: np.ndarray,
+    heading: float,
+    commands: np.ndarray,
+    speed: float,
+    turn_rate: float,
+    horizon_s: float,
+    dt: float = 0.05,
+) -> np.ndarray:
+    """(C, K, 2) the horizontal paths flown over ``horizon_s`` for each commanded heading of
+    ``commands`` (C,): the heading slews from ``heading`` towards the command the short way
+    round at ``turn_rate`` [rad/s], the vehicle moving at ``speed`` along it; K = horizon / dt
+    samples, the first ``dt`` after now."""
+    steps = max(1, math.ceil(horizon_s / dt))
+    t = dt * np.arange(1, steps + 1)  # (K,)
+    delta = np.asarray(wrap_angle(np.asarray(commands, dtype=np.float64) - heading))
+    # Heading at the middle of each step (midpoint rule: exact on the straight part).
+    turned = np.minimum(turn_rate * (t - dt / 2)[None, :], np.abs(delta)[:, None])
+    h = heading + np.sign(delta)[:, None] * turned  # (C, K)
+    step = speed * dt * np.stack([np.cos(h), np.sin(h)], axis=-1)  # (C, K, 2)
+    return np.asarray(position[:2], dtype=np.float64) + np.cumsum(step, axis=1)
 
 
 class FuzzyPlusController:
@@ -215,7 +272,72 @@ class FuzzyPlusController:
                 side = other
         return side
 
+    # -- the path ----------------------------------------------------------------------------
+
+    def _path_clearance(
+        self, tree, position: np.ndarray, heading: float, commands: np.ndarray
+    ) -> np.ndarray:
+        """(C,) the closest the path flown for each command comes to the points (the
+        ``path_min_points``-th nearest, so a lone noisy point does not count)."""
+        o = self.options
+        paths = flown_paths(
+            position, heading, commands, o.cruise_speed_mps,
+            o.cruise_speed_mps / o.turn_radius_m, o.path_horizon_s,
+        )  # fmt: skip
+        k = o.path_min_points
+        dist, _ = tree.query(paths.reshape(-1, 2), k=k)
+        dist = dist if k == 1 else dist[:, -1]
+        return dist.reshape(paths.shape[:2]).min(axis=1)
+
+    def _checked_heading(
+        self, points: np.ndarray, position: np.ndarray, heading: float, desired: float,
+        side: str | None,
+    ) -> float | None:  # fmt: skip
+        """``path_check``: None when the path flown for ``desired`` keeps ``clearance_m`` from
+        the points (or no nearer than the vehicle is now), else the heading flown instead: the
+        nearest to ``desired`` whose path does, ties to ``side``; when none does, the heading
+        whose path stays farthest away."""
+        from scipy.spatial import cKDTree
+
+        o = self.options
+        near = points[np.abs(points[:, 2] - position[2]) <= o.path_band_m, :2]
+        if len(near) < o.path_min_points:
+            return None
+        tree = cKDTree(near)
+        now, _ = tree.query(position[:2], k=o.path_min_points)
+        now = float(np.atleast_1d(now)[-1])
+        need = min(o.clearance_m, now - 0.02)
+        if self._path_clearance(tree, position, heading, np.array([desired]))[0] >= need:
+            return None
+        n = round(180.0 / o.path_step_deg)
+        k = np.arange(1, n + 1)
+        first = 1.0 if side != "right" else -1.0  # ties go to the chosen side (left if none)
+        offsets = np.radians(o.path_step_deg) * np.column_stack([first * k, -first * k]).ravel()
+        candidates = wrap_angle(desired + offsets)
+        clear = self._path_clearance(tree, position, heading, candidates)
+        ok = np.flatnonzero(clear >= need)
+        return float(candidates[ok[0] if len(ok) else int(np.argmax(clear))])
+
     def decide(self, t: float, state: np.ndarray, points: np.ndarray):
+        decision = self._decide(t, state, points)
+        if not self.options.path_check:
+            return decision
+        from quadavoid.sim.controllers import Decision
+
+        position = state[0:3]
+        heading = heading_from_yaw(state[8])
+        bearing = math.atan2(self.goal[1] - position[1], self.goal[0] - position[0])
+        desired = bearing if decision.heading is None else decision.heading
+        side = {"turn_left": "left", "turn_right": "right"}.get(decision.name)
+        pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        flown = self._checked_heading(pts, position, heading, desired, side)
+        if flown is None:
+            return decision
+        # Named as the section 4 turns are: by the side of R→T the vehicle is sent to.
+        name = "turn_left" if wrap_angle(flown - bearing) >= 0 else "turn_right"
+        return Decision(name, flown, decision.d, decision.theta, decision.zone)
+
+    def _decide(self, t: float, state: np.ndarray, points: np.ndarray):
         from quadavoid.sim.controllers import FLY_TO_TARGET, Decision
 
         o = self.options
