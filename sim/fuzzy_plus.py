@@ -27,12 +27,14 @@ each one buys (all off is the paper's controller with its side hysteresis, ``fuz
   obstacle.
 * ``path_check`` — the command is flown forward before it is sent: the vehicle cannot stop (it
   cruises at ``cruise_speed_mps`` along its heading) and turns at most at v / r, so the path
-  it will fly over the next ``path_horizon_s`` is an arc from the current heading to the
-  command, then a straight line. That path is checked against every point the controller was
-  given near the flight altitude (the zone's obstacles and the others, those beside and behind
-  the camera that memory keeps included). When it comes closer than ``clearance_m`` to them,
-  the heading nearest the command whose path keeps that clearance (a 360° fan, every
-  ``path_step_deg``) is flown instead; when none does, the one whose path stays farthest away.
+  it will fly is an arc from the current heading to the command, then a straight line; it is
+  flown until the turn is over and ``path_straight_m`` beyond (room for the next turn: one turn
+  radius), and for at least ``path_horizon_s``. That path is checked against every point the
+  controller was given near the flight altitude (the zone's obstacles and the others, those
+  beside and behind the camera that memory keeps included). When it comes closer than
+  ``clearance_m`` to them, the heading nearest the command whose path keeps that clearance (a
+  360° fan, every ``path_step_deg``, short of the about-turn that has no short way round) is
+  flown instead; when none does, the one whose path stays farthest away.
   This covers what the zone of the nearest obstacle cannot see: a late switch of side that
   needs a turn wider than the space left, the next obstacle on the way out of a turn, a point
   the vehicle has already passed and would turn back into.
@@ -101,6 +103,7 @@ class FuzzyPlusOptions:
     # must be that close (a lone noisy point does not close a heading).
     cruise_speed_mps: float = 1.5
     path_horizon_s: float = 3.0
+    path_straight_m: float = 3.0  # the turn radius: room left for the turn after this one
     path_step_deg: float = 5.0
     path_band_m: float = 0.8
     path_min_points: int = 3
@@ -112,6 +115,7 @@ class FuzzyPlusOptions:
         for name in (
             "corridor_half_width_m", "turn_radius_m", "slab_below_m", "slab_above_m",
             "cruise_speed_mps", "path_horizon_s", "path_step_deg", "path_band_m",
+            "path_straight_m",
         ):  # fmt: skip
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
@@ -280,14 +284,16 @@ class FuzzyPlusController:
         """(C,) the closest the path flown for each command comes to the points (the
         ``path_min_points``-th nearest, so a lone noisy point does not count)."""
         o = self.options
-        paths = flown_paths(
-            position, heading, commands, o.cruise_speed_mps,
-            o.cruise_speed_mps / o.turn_radius_m, o.path_horizon_s,
-        )  # fmt: skip
+        v, rate, dt = o.cruise_speed_mps, o.cruise_speed_mps / o.turn_radius_m, 0.05
+        turn = np.abs(np.asarray(wrap_angle(np.asarray(commands) - heading)))
+        horizon = np.maximum(o.path_horizon_s, turn / rate + o.path_straight_m / v)  # (C,)
+        paths = flown_paths(position, heading, commands, v, rate, float(horizon.max()), dt)
         k = o.path_min_points
         dist, _ = tree.query(paths.reshape(-1, 2), k=k)
-        dist = dist if k == 1 else dist[:, -1]
-        return dist.reshape(paths.shape[:2]).min(axis=1)
+        dist = (dist if k == 1 else dist[:, -1]).reshape(paths.shape[:2])
+        t = dt * np.arange(1, paths.shape[1] + 1)
+        dist[t[None, :] > horizon[:, None] + 1e-9] = np.inf
+        return dist.min(axis=1)
 
     def _checked_heading(
         self, points: np.ndarray, position: np.ndarray, heading: float, desired: float,
@@ -314,6 +320,9 @@ class FuzzyPlusController:
         first = 1.0 if side != "right" else -1.0  # ties go to the chosen side (left if none)
         offsets = np.radians(o.path_step_deg) * np.column_stack([first * k, -first * k]).ravel()
         candidates = wrap_angle(desired + offsets)
+        # A heading about 180° away has no short way round (the vehicle may turn either way).
+        turn = np.abs(wrap_angle(candidates - heading))
+        candidates = candidates[turn < math.pi - math.radians(o.path_step_deg) / 2]
         clear = self._path_clearance(tree, position, heading, candidates)
         ok = np.flatnonzero(clear >= need)
         return float(candidates[ok[0] if len(ok) else int(np.argmax(clear))])

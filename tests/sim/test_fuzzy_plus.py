@@ -10,9 +10,9 @@ import pytest
 
 from quadavoid.avoidance import CompiledEngine
 from quadavoid.errors import OptionsError
-from quadavoid.frames import yaw_from_heading
+from quadavoid.frames import wrap_angle, yaw_from_heading
 from quadavoid.sim.controllers import FuzzyController
-from quadavoid.sim.fuzzy_plus import FuzzyPlusController, FuzzyPlusOptions
+from quadavoid.sim.fuzzy_plus import FuzzyPlusController, FuzzyPlusOptions, flown_paths
 
 from .test_controllers import box
 
@@ -117,3 +117,50 @@ def test_economy_holds_the_turn_to_the_clearing_heading_plus_margin():
     assert d.name == "turn_right"
     assert math.degrees(d.heading) == pytest.approx(clear - 15.0, abs=1e-6)
     assert FuzzyPlusOptions().economy is True  # part of the default controller
+
+
+def test_flown_paths_follow_the_turn_circle():
+    # From the origin heading +x, a left turn at ω = v / r (v = 1.5 m/s, r = 3 m) lies on the
+    # circle of radius 3 m about (0, 3): after a quarter turn (π/2 / ω = 3.14 s) at (3, 3),
+    # then straight on along +y. A command straight ahead is the line v·t.
+    v, r = 1.5, 3.0
+    quarter = (math.pi / 2) / (v / r)
+    paths = flown_paths(np.zeros(3), 0.0, np.array([0.0, math.pi / 2]), v, v / r, quarter + 1.0)
+    dt = 0.05
+    t = dt * np.arange(1, paths.shape[1] + 1)
+    assert np.allclose(paths[0], np.column_stack([v * t, 0 * t]), atol=1e-9)
+    on_arc = t <= quarter - dt
+    assert np.allclose(np.hypot(paths[1, on_arc, 0], paths[1, on_arc, 1] - r), r, atol=2e-3)
+    assert paths[1, -1] == pytest.approx([3.0, 3.0 + v * 1.0], abs=0.02)
+
+
+def _independent_clearance(points, heading_deg, command_deg, horizon=3.0, v=1.5, r=3.0):
+    """The closest the flown path comes to ``points`` (horizontal), by a plain Euler loop at
+    1 ms: the heading slews at v / r the short way to the command."""
+    x = y = 0.0
+    h, c, w, dt = math.radians(heading_deg), math.radians(command_deg), v / r, 1e-3
+    best = math.inf
+    for _ in range(int(horizon / dt)):
+        e = (c - h + math.pi) % (2 * math.pi) - math.pi
+        h += math.copysign(min(w * dt, abs(e)), e)
+        x, y = x + v * dt * math.cos(h), y + v * dt * math.sin(h)
+        best = min(best, float(np.hypot(points[:, 0] - x, points[:, 1] - y).min()))
+    return best
+
+
+def test_path_check_sends_a_heading_whose_path_clears_every_point():
+    # Heading 60°, the target along +x: a post 3 m dead ahead at (1.5, 2.6) and one at
+    # (1.6, 1.0) on the inside of any right turn. The zone turns right (towards the target);
+    # every right turn passes within 0.8 m of the second post (its centre is 0.3 m off the
+    # tightest right turn circle), so path_check must send the vehicle left, and the path flown
+    # for it must keep 0.8 m from both (measured by an independent integration).
+    posts = np.vstack([box(1.4, 1.6, 2.5, 2.7, 0.0, 5.0, h=0.1),
+                       box(1.5, 1.7, 0.9, 1.1, 0.0, 5.0, h=0.1)])  # fmt: skip
+    flat = posts[np.abs(posts[:, 2] - 3.0) <= 0.8]
+    base = FuzzyPlusController(GOAL, FULL.only()).decide(0.0, state(60), posts)
+    assert base.name == "turn_right"
+    assert _independent_clearance(flat, 60, math.degrees(base.heading)) < 0.8
+    checked = FuzzyPlusController(GOAL, FULL.only("path_check")).decide(0.0, state(60), posts)
+    assert checked.heading is not None
+    assert wrap_angle(checked.heading - math.radians(60)) > 0  # a left turn
+    assert _independent_clearance(flat, 60, math.degrees(checked.heading)) >= 0.8 - 0.01
