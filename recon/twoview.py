@@ -492,8 +492,7 @@ def plane_competitor(
         sub = np.flatnonzero(near)
         if len(sub) < 8:
             continue
-        if len(sub) > COMPETITOR_MAX_POINTS:
-            sub = sub[np.linspace(0, len(sub) - 1, COMPETITOR_MAX_POINTS).astype(np.int64)]
+        sub = _evenly_spaced(sub, COMPETITOR_MAX_POINTS)
         Rc, tc, _ = refine_relative_pose(
             Rk, tk, n1[sub], n2[sub], focal, loss_scale_px=opt.max_error_px, loss=opt.refine_loss
         )
