@@ -408,7 +408,7 @@ def campaign(
     Every scene blocks the straight line A → D; each is flown by every controller on the same
     scene, wind and noise. Results do not depend on --workers or --cluster.
     """
-    from quadavoid.sim.actions import CampaignOptions
+    from quadavoid.sim.actions import CampaignOptions, can_resume
     from quadavoid.sim.actions import campaign as action
 
     if (out is None) == (resume is None):
@@ -426,7 +426,9 @@ def campaign(
             report = action(options, view)
     except (KeyboardInterrupt, Terminated) as exc:
         code = 130 if isinstance(exc, KeyboardInterrupt) else 143
-        message = f"interrupted; nothing was published; --resume {folder} flies the rest"
+        message = "interrupted; nothing was published"
+        if real is None and can_resume(folder):
+            message += f"; --resume {folder} flies the rest"
         raise fail(message, json_out=json_out, code=code) from None
     doc = report.to_dict()
     if json_out:

@@ -26,9 +26,10 @@ from quadavoid.datasets.world import World, load_world
 from quadavoid.errors import OptionsError
 from quadavoid.fileio import atomic_path, staged_dir
 from quadavoid.palette import check_figure_format
-from quadavoid.sim.campaign import run_campaign, run_campaign_folder
+from quadavoid.sim.campaign import out_for_resume, run_campaign, run_campaign_folder
 from quadavoid.sim.controllers import CAMPAIGN_CONTROLLERS, check_controller_name
 from quadavoid.sim.executors import ExecutorOptions
+from quadavoid.sim.journal import resumable, staging_dir
 from quadavoid.sim.loop import LoopFlight, LoopOptions, fly_world
 from quadavoid.sim.loop_output import write_loop_flight
 from quadavoid.sim.vision import RenderVisionOptions, check_vision_mode
@@ -404,12 +405,19 @@ def campaign(options: CampaignOptions, progress: Progress | None = None) -> Camp
     return CampaignReport(result, dict(result.outputs))
 
 
+def can_resume(folder: str | Path) -> bool:
+    """Whether an interrupted campaign of ``folder`` (its output or staging folder) is waiting
+    to be resumed: its staging folder holds the campaign's parameters."""
+    return resumable(staging_dir(out_for_resume(folder)))
+
+
 __all__ = [
     "CampaignOptions",
     "CampaignReport",
     "FlyOptions",
     "FlyReport",
     "campaign",
+    "can_resume",
     "fly",
     "fly_world_of",
 ]

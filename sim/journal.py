@@ -129,13 +129,13 @@ class FlightJournal:
         same folder is refused, not mixed in.
         """
         folder = Path(folder)
-        if resume and not (folder / PARAMS_FILE).is_file():
+        if resume and not resumable(folder):
             raise ResumeError(f"no interrupted campaign to resume in {folder}")
-        folder.mkdir(parents=True, exist_ok=True)
+        fresh = not resume and _create(folder, params)
         with _locked(folder):
             if resume:
                 _check_params(folder, params)
-            else:
+            elif not fresh:
                 leftovers = [p for p in folder.iterdir() if p.name != _LOCK]
                 if leftovers and not force:
                     raise OutputExistsError(
@@ -144,8 +144,7 @@ class FlightJournal:
                     )
                 for p in leftovers:
                     shutil.rmtree(p) if p.is_dir() else p.unlink()
-                text = json.dumps({"format": _FORMAT, **params.to_dict()}, indent=2) + "\n"
-                (folder / PARAMS_FILE).write_text(text, encoding="utf-8")
+                _write_params(folder, params)
             journal = cls(folder, params, fields_, key, parse, resume=resume)
             try:
                 yield journal
@@ -189,6 +188,41 @@ def publish(staging: str | os.PathLike[str], out: str | os.PathLike[str], *, for
     staging = Path(staging)
     (staging / _LOCK).unlink(missing_ok=True)
     return fileio.publish(staging, Path(out), force=force, replace_empty=True)
+
+
+def resumable(folder: str | os.PathLike[str]) -> bool:
+    """Whether the staging ``folder`` holds an interrupted campaign (its whole parameters)."""
+    return (Path(folder) / PARAMS_FILE).is_file()
+
+
+def _create(folder: Path, params: CampaignParams) -> bool:
+    """Make ``folder`` appear at once, holding its ``campaign.json``: an interruption at any
+    point leaves no folder or one that can be resumed, never one half-made. False if the
+    folder is already there (the caller's leftover check decides)."""
+    if folder.exists():
+        return False
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    tmp = folder.with_name(f"{folder.name}.{os.getpid()}.new")
+    try:
+        tmp.mkdir()
+        _write_params(tmp, params)
+        try:
+            os.rename(tmp, folder)
+        except OSError:
+            if folder.is_dir():
+                return False  # another campaign made it first: the lock decides
+            raise
+        return True
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _write_params(folder: Path, params: CampaignParams) -> None:
+    """``campaign.json``, written whole or not at all (a temporary file, then a rename)."""
+    text = json.dumps({"format": _FORMAT, **params.to_dict()}, indent=2) + "\n"
+    tmp = folder / f".{PARAMS_FILE}.tmp"
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, folder / PARAMS_FILE)
 
 
 @contextlib.contextmanager

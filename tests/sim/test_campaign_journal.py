@@ -113,6 +113,28 @@ def test_a_running_campaign_is_locked_and_leftovers_need_force(tmp_path):
         assert j.rows == {}
 
 
+@pytest.mark.parametrize("at", ["params", "rename"])
+def test_the_staging_folder_appears_whole_or_not_at_all(tmp_path, monkeypatch, at):
+    """An interruption while a campaign makes its staging folder leaves nothing behind (no
+    folder that looks resumable but cannot be read); once the folder is there, it resumes."""
+    from quadavoid.sim import journal
+    from quadavoid.sim.actions import can_resume
+
+    def interrupt(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(journal.os, "replace" if at == "params" else "rename", interrupt)
+    with pytest.raises(KeyboardInterrupt), _open(tmp_path / ".c.partial"):
+        pass
+    assert list(tmp_path.iterdir()) == [] and not can_resume(tmp_path / "c")
+    monkeypatch.undo()
+    with _open(tmp_path / ".c.partial"):
+        pass
+    assert can_resume(tmp_path / "c") and can_resume(tmp_path / ".c.partial")
+    with _open(tmp_path / ".c.partial", resume=True) as j:
+        assert j.rows == {} and j.resumed == 0
+
+
 def test_run_campaign_folder_refuses_what_it_cannot_resume(tmp_path):
     out = tmp_path / "out"
     with pytest.raises(ResumeError, match="no interrupted campaign"):
