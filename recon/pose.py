@@ -237,7 +237,7 @@ def refine_relative_pose(
         R (3, 3), unit t (3,), final RMS Sampson error in px over the given points.
     """
     inc = _PoseIncrements(R, t, x1n, x2n, focal_px)
-    weight, rho = _LOSSES[loss]
+    weight, rho, curvature = _LOSSES[loss]
     s2 = float(loss_scale_px) ** 2
 
     def evaluate(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
@@ -249,15 +249,18 @@ def refine_relative_pose(
         J = ((r[1:] - r[0]) / h[:, None]).T
         return r[0], J, 0.5 * s2 * float(rho(r[0] ** 2 / s2).sum())
 
-    # Levenberg–Marquardt on iteratively reweighted Gauss–Newton steps: with w = ρ'(r²/s²) the
-    # weighted normal equations (JᵀWJ) δ = −JᵀW r are the Newton step of Σ ½ s² ρ(r²/s²)
-    # (Triggs et al. 2000, §4.3); a step is kept only when it lowers that cost.
+    # Levenberg–Marquardt on the robustified Gauss–Newton model of Σ ½ s² ρ(r²/s²) (Triggs et
+    # al. 2000, §4.3): gradient Jᵀ ρ' r, Hessian Jᵀ (ρ' + 2 ρ'' r²/s²) J with the curvature
+    # floored at a small positive value as scipy's least_squares does. Without the ρ'' term
+    # (plain reweighting) a start 13° off on a KITTI pair settled in a worse basin (Cauchy
+    # cost 23.4 against 20.4). A step is kept only when it lowers the cost.
     p = np.zeros(5)
     r, J, cost = evaluate(p)
     lam = 1e-3
     for _ in range(max_nfev):
-        w = weight(r**2 / s2)
-        A = J.T @ (w[:, None] * J)
+        z = r**2 / s2
+        w = weight(z)
+        A = J.T @ (np.maximum(w + 2.0 * z * curvature(z), _CURVATURE_FLOOR)[:, None] * J)
         g = J.T @ (w * r)
         try:
             step = np.linalg.solve(A + lam * np.diag(np.diag(A) + 1e-12), -g)
@@ -285,20 +288,30 @@ def refine_relative_pose(
 
 
 # Robust losses of the refinement, as scipy.optimize.least_squares names and defines them on
-# z = (r / s)²: the IRLS weight ρ'(z) and ρ(z).
+# z = (r / s)²: ρ'(z) (the IRLS weight), ρ(z) and ρ''(z) (the curvature the Hessian needs).
 _LOSSES = {
-    "linear": (lambda z: np.ones_like(z), lambda z: z),
-    "soft_l1": (lambda z: (1.0 + z) ** -0.5, lambda z: 2.0 * ((1.0 + z) ** 0.5 - 1.0)),
+    "linear": (np.ones_like, lambda z: z, np.zeros_like),
+    "soft_l1": (
+        lambda z: (1.0 + z) ** -0.5,
+        lambda z: 2.0 * ((1.0 + z) ** 0.5 - 1.0),
+        lambda z: -0.5 * (1.0 + z) ** -1.5,
+    ),
     "huber": (
         lambda z: np.where(z <= 1.0, 1.0, np.maximum(z, 1.0) ** -0.5),
         lambda z: np.where(z <= 1.0, z, 2.0 * np.maximum(z, 1.0) ** 0.5 - 1.0),
+        lambda z: np.where(z <= 1.0, 0.0, -0.5 * np.maximum(z, 1.0) ** -1.5),
     ),
-    "cauchy": (lambda z: 1.0 / (1.0 + z), np.log1p),
-    "arctan": (lambda z: 1.0 / (1.0 + z**2), np.arctan),
+    "cauchy": (lambda z: 1.0 / (1.0 + z), np.log1p, lambda z: -1.0 / (1.0 + z) ** 2),
+    "arctan": (
+        lambda z: 1.0 / (1.0 + z**2),
+        np.arctan,
+        lambda z: -2.0 * z / (1.0 + z**2) ** 2,
+    ),
 }
 
 
 _SQRT_EPS = float(np.sqrt(np.finfo(np.float64).eps))
+_CURVATURE_FLOOR = float(np.finfo(np.float64).eps)  # scipy's floor of ρ' + 2ρ''z
 
 
 # ------------------------------------------------------------------------------------------

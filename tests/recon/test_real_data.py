@@ -110,9 +110,9 @@ def test_kitti_first_octave_0_all_pairs_meets_the_bars(dataset):
     assert _med(ours, "rot") <= 0.05  # measured 0.027°
     assert _med(ours, "trans") <= 1.5  # measured 0.68°
     assert _p90(ours, "trans") <= 4.0  # measured 1.69°
-    # measured 5.67° on one pair with our Levenberg–Marquardt refinement (3.4° with scipy's
-    # least_squares): a tail regression of the refinement, the median and p90 unchanged
-    assert max(ours["trans"]) < 6.0
+    # measured 3.45° (pair 11); 5.67° on pair 25 when the refinement dropped the loss's
+    # curvature from its Hessian and settled in a worse basin
+    assert max(ours["trans"]) < 5.0
     for ref in (cv, pc):
         assert _med(ours, "rot") < _med(ref, "rot")
         assert _med(ours, "trans") < _med(ref, "trans")
