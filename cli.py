@@ -381,18 +381,21 @@ def fly(
 @cli_errors()
 def campaign(
     out: Path = Opt(None, "--out", "-o", help="Folder for flights.csv, summary.json, plot."),
-    scenes: int = Opt(20, help="Number of random scenes."),
-    seed: int = Opt(0, help="Campaign seed: scene i depends on (seed, i) only."),
-    vision: str = Opt("points", help="points, render or oracle."),
+    scenes: int = Opt(None, help="Number of random scenes [default: 20, resuming: as started]."),
+    seed: int = Opt(None, help="Campaign seed: scene i depends on (seed, i) only [default: 0]."),
+    vision: str = Opt(None, help="points, render or oracle [default: points]."),
     workers: int = Opt(1, help="Local worker processes."),
     cluster: str = Opt(None, help="Dask: local:K, or a scheduler address tcp://HOST:PORT."),
     resume: Path = Opt(None, help="Continue this interrupted campaign (same parameters)."),
     distribution: str = Opt(
-        "default", help="Scene distribution: default, dense, forest, walls or a .toml file."
+        None,
+        help="Scene distribution: default, dense, forest, walls or a .toml file "
+        "[default: default].",
     ),
     controllers: str = Opt(
-        "fuzzy,none,potential",
-        help="Comma-separated controllers: fuzzy, fuzzy-plus, vfh, potential, none.",
+        None,
+        help="Comma-separated controllers: fuzzy, fuzzy-plus, vfh, potential, none "
+        "[default: fuzzy,none,potential].",
     ),
     real: Path = Opt(None, help="Real campaign in this sequence model (reconstruct output)."),
     flights: int = Opt(30, help="Real campaign: number of blocked missions."),
@@ -406,9 +409,10 @@ def campaign(
     """Fly random scenes with our controller and the baselines; compare them with intervals.
 
     Every scene blocks the straight line A → D; each is flown by every controller on the same
-    scene, wind and noise. Results do not depend on --workers or --cluster.
+    scene, wind and noise. Results do not depend on --workers or --cluster. --resume takes
+    the settings the campaign was started with; those given again must be the same.
     """
-    from quadavoid.sim.actions import CampaignOptions, can_resume
+    from quadavoid.sim.actions import CampaignOptions, campaign_settings, can_resume
     from quadavoid.sim.actions import campaign as action
 
     if (out is None) == (resume is None):
@@ -416,10 +420,15 @@ def campaign(
             "give --out (a new campaign) or --resume (an interrupted one)", json_out=json_out
         )
     folder = out or resume
+    names = None if controllers is None else term.parse_names(controllers)
+    s = campaign_settings(
+        resume, scenes=scenes, seed=seed, vision=vision, distribution=distribution,
+        controllers=names, drop_uncertain=False if keep_uncertain else None,
+    )  # fmt: skip
     options = CampaignOptions(
-        folder, scenes, seed, vision, workers, cluster, distribution, term.parse_names(controllers),
-        resume is not None, force, real=real, flights=flights, figure_format=figure_format,
-        drop_uncertain=not keep_uncertain,
+        folder, s["scenes"], s["seed"], s["vision"], workers, cluster, s["distribution"],
+        s["controllers"], resume is not None, force, real=real, flights=flights,
+        figure_format=figure_format, drop_uncertain=s["drop_uncertain"],
     )  # fmt: skip
     try:
         with progress(json_out) as view:

@@ -16,7 +16,7 @@ from __future__ import annotations
 import contextlib
 import math
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -29,7 +29,7 @@ from quadavoid.palette import check_figure_format
 from quadavoid.sim.campaign import out_for_resume, run_campaign, run_campaign_folder
 from quadavoid.sim.controllers import CAMPAIGN_CONTROLLERS, check_controller_name
 from quadavoid.sim.executors import ExecutorOptions
-from quadavoid.sim.journal import resumable, staging_dir
+from quadavoid.sim.journal import read_params, resumable, staging_dir
 from quadavoid.sim.loop import LoopFlight, LoopOptions, fly_world
 from quadavoid.sim.loop_output import write_loop_flight
 from quadavoid.sim.vision import RenderVisionOptions, check_vision_mode
@@ -405,6 +405,29 @@ def campaign(options: CampaignOptions, progress: Progress | None = None) -> Camp
     return CampaignReport(result, dict(result.outputs))
 
 
+# The settings a resumed campaign takes from its campaign.json when not given again; when
+# neither given nor stored, CampaignOptions' defaults.
+CAMPAIGN_DEFAULTS: dict[str, Any] = {
+    f.name: f.default
+    for f in fields(CampaignOptions)
+    if f.name in ("scenes", "seed", "vision", "distribution", "controllers", "drop_uncertain")
+}
+
+
+def campaign_settings(resume: str | Path | None, **given: Any) -> dict[str, Any]:
+    """The settings of :data:`CAMPAIGN_DEFAULTS`' keys: those ``given`` (not None), else those
+    the interrupted campaign ``resume`` was started with, else the defaults. A value given
+    again that differs from the stored one is refused later, naming the field."""
+    unknown = set(given) - set(CAMPAIGN_DEFAULTS)
+    if unknown:
+        raise TypeError(f"not campaign settings: {sorted(unknown)}")
+    base = dict(CAMPAIGN_DEFAULTS)
+    if resume is not None and can_resume(resume):
+        stored = read_params(staging_dir(out_for_resume(resume)))
+        base.update({k: getattr(stored, k) for k in CAMPAIGN_DEFAULTS})
+    return {k: base[k] if given.get(k) is None else given[k] for k in CAMPAIGN_DEFAULTS}
+
+
 def can_resume(folder: str | Path) -> bool:
     """Whether an interrupted campaign of ``folder`` (its output or staging folder) is waiting
     to be resumed: its staging folder holds the campaign's parameters."""
@@ -412,11 +435,13 @@ def can_resume(folder: str | Path) -> bool:
 
 
 __all__ = [
+    "CAMPAIGN_DEFAULTS",
     "CampaignOptions",
     "CampaignReport",
     "FlyOptions",
     "FlyReport",
     "campaign",
+    "campaign_settings",
     "can_resume",
     "fly",
     "fly_world_of",

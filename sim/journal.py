@@ -67,6 +67,14 @@ class CampaignParams:
         missing = names - set(d) - {"drop_uncertain"}
         if missing:
             raise ResumeError(f"{PARAMS_FILE} lacks {', '.join(sorted(missing))}")
+        kinds = {"scenes": int, "seed": int, "drop_uncertain": bool, "controllers": list}
+        for k in names & set(d):
+            kind = kinds.get(k, str)
+            ok = isinstance(d[k], kind) and (kind is bool or not isinstance(d[k], bool))
+            if kind is list:
+                ok = ok and all(isinstance(c, str) for c in d[k])
+            if not ok:
+                raise ResumeError(f"{PARAMS_FILE}: {k} is {d[k]!r}, not a {kind.__name__}")
         return cls(**{k: (tuple(d[k]) if k == "controllers" else d[k]) for k in names if k in d})
 
     def to_dict(self) -> dict[str, Any]:
@@ -238,15 +246,21 @@ def _locked(folder: Path) -> Iterator[None]:
         os.close(fd)
 
 
-def _check_params(folder: Path, params: CampaignParams) -> None:
+def read_params(folder: str | os.PathLike[str]) -> CampaignParams:
+    """The parameters of the interrupted campaign in the staging ``folder``."""
+    path = Path(folder) / PARAMS_FILE
     try:
-        stored = json.loads((folder / PARAMS_FILE).read_text(encoding="utf-8"))
+        stored = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, json.JSONDecodeError) as exc:
-        raise ResumeError(f"cannot read {folder / PARAMS_FILE}: {exc}") from exc
-    if stored.get("format") != _FORMAT:
-        got = stored.get("format")
-        raise ResumeError(f"{folder / PARAMS_FILE} has format {got!r}, not {_FORMAT}")
-    old = CampaignParams.from_dict(stored)
+        raise ResumeError(f"cannot read {path}: {exc}") from exc
+    if not isinstance(stored, dict) or stored.get("format") != _FORMAT:
+        got = stored.get("format") if isinstance(stored, dict) else None
+        raise ResumeError(f"{path} has format {got!r}, not {_FORMAT}")
+    return CampaignParams.from_dict(stored)
+
+
+def _check_params(folder: Path, params: CampaignParams) -> None:
+    old = read_params(folder)
     for f in fields(CampaignParams):
         if f.name == "distribution":
             continue  # the same file may be named differently; its content is compared

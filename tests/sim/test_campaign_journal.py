@@ -171,3 +171,45 @@ def test_bad_options_name_the_field(make, field):
 def test_cluster_text():
     assert ExecutorOptions.from_cluster("local:3") == ExecutorOptions("dask-local", 3)
     assert ExecutorOptions.from_cluster(" tcp://10.0.0.5:8786 ").address == "tcp://10.0.0.5:8786"
+
+
+def test_resume_takes_the_settings_the_campaign_was_started_with(tmp_path):
+    """`campaign --resume DIR` needs no settings repeated: those not given come from the
+    interrupted campaign's campaign.json; those given again still must match it."""
+    import json
+
+    from typer.testing import CliRunner
+
+    from quadavoid.cli import app
+    from quadavoid.sim.actions import CAMPAIGN_DEFAULTS, campaign_settings
+
+    params = campaign_params(2, 7, "points", ("fuzzy-plus", "none"), "dense")
+    with _open(tmp_path / ".c.partial", params):
+        pass
+    started = {
+        "scenes": 2, "seed": 7, "vision": "points", "distribution": "dense",
+        "controllers": ("fuzzy-plus", "none"), "drop_uncertain": True,
+    }  # fmt: skip
+    assert campaign_settings(tmp_path / "c") == started
+    assert campaign_settings(tmp_path / ".c.partial", seed=None) == started
+    assert campaign_settings(tmp_path / "c", scenes=5) == dict(started, scenes=5)
+    assert campaign_settings(None) == CAMPAIGN_DEFAULTS
+    assert campaign_settings(tmp_path / "elsewhere") == CAMPAIGN_DEFAULTS
+
+    runner = CliRunner()
+    again = runner.invoke(app, ["campaign", "--resume", str(tmp_path / "c"), "--seed", "8"])
+    assert again.exit_code == 2 and "seed" in again.output, again.output
+    done = runner.invoke(app, ["campaign", "--resume", str(tmp_path / "c"), "--json"])
+    assert done.exit_code == 0, done.output
+    rows = (tmp_path / "c" / FLIGHTS_FILE).read_text().splitlines()[1:]
+    assert [r.split(",")[:2] for r in rows] == [
+        ["0", "fuzzy-plus"], ["0", "none"], ["1", "fuzzy-plus"], ["1", "none"]
+    ]  # fmt: skip
+    stored = json.loads((tmp_path / "c" / "campaign.json").read_text())
+    assert stored["seed"] == 7 and stored["distribution"] == "dense"
+
+    broken = tmp_path / ".b.partial"
+    broken.mkdir()
+    (broken / "campaign.json").write_text(json.dumps(dict(stored, scenes="2")))
+    with pytest.raises(ResumeError, match="scenes"):
+        campaign_settings(tmp_path / "b")
