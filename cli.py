@@ -680,6 +680,8 @@ def main(argv: list[str] | None = None) -> None:
     except Terminated:
         sys.stderr.write("error: terminated\n")
         sys.exit(143)
+    finally:
+        term.exit_at_once_on_signal()  # the command's cleanup is done; shutdown is not
     sys.exit(code if isinstance(code, int) else 0)
 
 

@@ -172,6 +172,18 @@ def on_sigterm(signum: int, frame: Any) -> None:
     raise Terminated()
 
 
+def exit_at_once_on_signal() -> None:
+    """From now on SIGINT and SIGTERM end the process at once (exit 130 / 143, no further
+    cleanup). Installed once a command has ended: the interpreter's own shutdown (joining
+    worker processes, for one) must not turn a second Ctrl-C or SIGTERM into a traceback."""
+
+    def now(signum: int, frame: Any) -> None:
+        os._exit(130 if signum == signal.SIGINT else 143)
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, now)
+
+
 def failure(exc: BaseException, field_name: Callable[[str], str], debug: bool) -> tuple[str, int]:
     """The error line and exit code of an exception that ended a command: 2 for bad input,
     130/143 for SIGINT/SIGTERM, 1 (with the traceback on stderr when ``debug``) for a bug."""

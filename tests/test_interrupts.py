@@ -145,3 +145,31 @@ def test_two_concurrent_writers_one_wins_nothing_mixed(tmp_path, rounds):
 
         report = verify_scene(cwd / "scene")
         assert report["ok"], report["problems"]
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_signal_during_shutdown_exits_at_once_without_a_traceback(tmp_path, sig):
+    """After the command has ended, the interpreter's shutdown (here an exit hook that blocks,
+    as joining worker processes does) is ended by a signal at once, with the signal's exit
+    code and no traceback."""
+    code = (
+        "import atexit, sys, time\n"
+        "from quadavoid.cli import main\n"
+        "def blocking_exit_hook():\n"
+        "    print('shutting down', flush=True)\n"
+        "    time.sleep(600)\n"
+        "atexit.register(blocking_exit_hook)\n"
+        "main(['dataset', 'list', '--json'])\n"
+    )
+    env = dict(os.environ, HOME=str(tmp_path / "home"), QUADAVOID_DEBUG="0")
+    proc = subprocess.Popen(
+        [sys.executable, "-c", code], cwd=tmp_path, env=env, stdin=subprocess.DEVNULL,
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    lines = []
+    _wait_for(lambda: (lines.append(proc.stdout.readline()) or "shutting down" in lines[-1]),
+              proc, "the shutdown")  # fmt: skip
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == (130 if sig == signal.SIGINT else 143), err
+    assert "Traceback" not in err, err
