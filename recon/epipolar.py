@@ -119,6 +119,13 @@ def skew(v: np.ndarray) -> np.ndarray:
     return out
 
 
+def _homogeneous_rows(points: np.ndarray) -> np.ndarray:
+    """Points (N, 2) as the C-contiguous rows (3, N) of their homogeneous coordinates."""
+    out = np.ones((3, len(points)))
+    out[:2] = points.T
+    return out
+
+
 def sampson_error_sq(F: np.ndarray, data: np.ndarray) -> np.ndarray:
     """Squared Sampson distance (H&Z Eq. 11.9) of N correspondences under M matrices.
 
@@ -132,15 +139,22 @@ def sampson_error_sq(F: np.ndarray, data: np.ndarray) -> np.ndarray:
     data = _check_corr(data)
     single = np.ndim(F) == 2
     F = np.asarray(F, dtype=np.float64).reshape(-1, 3, 3)
-    x1 = np.concatenate([data[:, :2], np.ones((len(data), 1))], axis=1).T  # (3, N)
-    x2 = np.concatenate([data[:, 2:], np.ones((len(data), 1))], axis=1).T  # (3, N)
+    x1 = _homogeneous_rows(data[:, :2])  # (3, N)
+    x2 = _homogeneous_rows(data[:, 2:])
     # Batched matmul rather than einsum: BLAS makes this the cheap part of a RANSAC trial.
+    # Every operand is C-contiguous (a transposed view would send matmul and the elementwise
+    # work below down their strided paths, several times slower).
     Fx1 = F @ x1  # (M, 3, N)
-    Ftx2 = np.swapaxes(F, -1, -2)[:, :2] @ x2  # (M, 2, N), only the first two rows are needed
-    num = x2[0] * Fx1[:, 0] + x2[1] * Fx1[:, 1] + Fx1[:, 2]  # (M, N) = x2ᵀ F x1
+    # (M, 2, N), only the first two rows are needed
+    Ftx2 = np.ascontiguousarray(np.swapaxes(F, -1, -2)[:, :2]) @ x2
+    num = x2[0] * Fx1[:, 0]  # (M, N) = x2ᵀ F x1
+    num += x2[1] * Fx1[:, 1]
+    num += Fx1[:, 2]
     num *= num
-    den = Fx1[:, 0] ** 2 + Fx1[:, 1] ** 2 + Ftx2[:, 0] ** 2 + Ftx2[:, 1] ** 2
-    out = num / np.maximum(den, 1e-300)
+    den = np.square(Fx1[:, :2]).sum(axis=1)
+    den += np.square(Ftx2).sum(axis=1)
+    np.maximum(den, 1e-300, out=den)
+    out = np.divide(num, den, out=num)
     return out[0] if single else out
 
 

@@ -70,25 +70,39 @@ def triangulate_linear(
         raise ValueError(f"x1, x2 must both be (N, 2), got {x1.shape} and {x2.shape}")
     M1 = np.asarray(M1, dtype=np.float64)[..., None, :, :]  # (..., 1, 3, 4)
     M2 = np.asarray(M2, dtype=np.float64)[..., None, :, :]
+    # The four rows [a | −b] of Eq. 4 per point, each coefficient an (..., N) array: the
+    # system's entries are elementwise products, so no (..., N, 4, 4) stack is built.
     rows = []
     for M, x in ((M1, x1), (M2, x2)):
         for k in (0, 1):
-            # (..., N, 4) rows [u m31 − m11, u m32 − m12, u m33 − m13 | m14 − u m34]
-            rows.append(x[:, k, None] * M[..., 2, :] - M[..., k, :])
-    A4 = np.stack(rows, axis=-2)  # (..., N, 4, 4)
-    A = A4[..., :3]  # (..., N, 4, 3)
-    b = -A4[..., 3]  # (..., N, 4)
-    # Least squares through the 3×3 normal equations AᵀA X = Aᵀb, batched: an order of
-    # magnitude faster than a per-point SVD and exact to ~1e-10 on noise-free data; a
-    # degenerate point (both rays parallel) gets NaN instead of an arbitrary value.
-    AtA = np.swapaxes(A, -1, -2) @ A  # (..., N, 3, 3)
-    Atb = (np.swapaxes(A, -1, -2) @ b[..., None])[..., 0]  # (..., N, 3)
-    det = np.linalg.det(AtA)
-    scale = np.einsum("...ii->...", AtA) ** 3  # det relative to the matrix's size
+            # [u m31 − m11, u m32 − m12, u m33 − m13 | m14 − u m34], each (..., N)
+            rows.append([x[:, k] * M[..., 2, j] - M[..., k, j] for j in range(4)])
+    # Least squares through the 3×3 normal equations AᵀA X = Aᵀb, solved in closed form
+    # (the adjugate over the determinant, AᵀA being symmetric): an order of magnitude faster
+    # than a per-point SVD and exact to ~1e-10 on noise-free data; a degenerate point (both
+    # rays parallel) gets NaN instead of an arbitrary value.
+    def dot(i: int, j: int) -> np.ndarray:
+        return sum(r[i] * r[j] for r in rows)
+
+    a, b, c = dot(0, 0), dot(0, 1), dot(0, 2)
+    d, e, f = dot(1, 1), dot(1, 2), dot(2, 2)
+    g = [-dot(i, 3) for i in range(3)]  # Aᵀb, with b = −(fourth column)
+    c00, c01, c02 = d * f - e * e, c * e - b * f, b * e - c * d
+    c11, c12, c22 = a * f - c * c, b * c - a * e, a * d - b * b
+    det = a * c00 + b * c01 + c * c02
+    scale = (a + d + f) ** 3  # det relative to the matrix's size
     ok = np.abs(det) > 1e-14 * np.maximum(scale, 1e-300)
-    AtA = np.where(ok[..., None, None], AtA, np.eye(3))
-    X = np.linalg.solve(AtA, Atb[..., None])[..., 0]
-    return np.where(ok[..., None], X, np.nan)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv_det = np.where(ok, 1.0 / np.where(ok, det, 1.0), np.nan)
+    X = np.stack(
+        [
+            c00 * g[0] + c01 * g[1] + c02 * g[2],
+            c01 * g[0] + c11 * g[1] + c12 * g[2],
+            c02 * g[0] + c12 * g[1] + c22 * g[2],
+        ],
+        axis=-1,
+    )
+    return X * inv_det[..., None]
 
 
 def depths(

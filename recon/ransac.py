@@ -134,8 +134,8 @@ def draw_samples(
 
 def _msac(residuals_sq: np.ndarray, threshold_sq: float) -> np.ndarray:
     """(M, N) squared residuals -> (M,) truncated-quadratic costs; NaN counts as an outlier."""
-    r = np.where(np.isfinite(residuals_sq), residuals_sq, np.inf)
-    return np.minimum(r, threshold_sq).sum(axis=-1)
+    # fmin returns the threshold where the residual is NaN (and inf exceeds it anyway)
+    return np.fmin(residuals_sq, threshold_sq).sum(axis=-1)
 
 
 def ransac(
@@ -207,10 +207,14 @@ def _local_optimization(
 ) -> tuple[Any, float, np.ndarray]:
     thr_sq = float(options.max_error) ** 2
     mults = np.linspace(options.lo_threshold_multiplier, 1.0, options.lo_num_iterations)
+    previous: np.ndarray | None = None
     for mult in mults:
         inl = res <= thr_sq * mult**2
         if np.count_nonzero(inl) <= estimator.sample_size:
             break
+        if previous is not None and np.array_equal(inl, previous):
+            continue  # the same inliers refit to the same model
+        previous = inl
         refit = estimator.fit_batch(data[inl][None])  # one non-minimal sample
         if len(refit) == 0:
             break
