@@ -77,6 +77,7 @@ def triangulate_linear(
         for k in (0, 1):
             # [u m31 − m11, u m32 − m12, u m33 − m13 | m14 − u m34], each (..., N)
             rows.append([x[:, k] * M[..., 2, j] - M[..., k, j] for j in range(4)])
+
     # Least squares through the 3×3 normal equations AᵀA X = Aᵀb, solved in closed form
     # (the adjugate over the determinant, AᵀA being symmetric): an order of magnitude faster
     # than a per-point SVD and exact to ~1e-10 on noise-free data; a degenerate point (both
