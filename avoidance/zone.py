@@ -174,25 +174,14 @@ def cluster_points(points: np.ndarray, options: ZoneOptions) -> np.ndarray:
             pcd.cluster_dbscan(options.cluster_eps_m, options.cluster_min_points), dtype=np.int64
         )
         return _relabel(raw)
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
     from scipy.spatial import cKDTree
 
+    from quadavoid.avoidance._dbscan import dbscan_labels
+
     pairs = cKDTree(points).query_pairs(options.cluster_eps_m, output_type="ndarray")  # (P, 2)
-    counts = np.bincount(pairs.ravel(), minlength=n) + 1  # neighbours within eps, self included
-    core = counts >= options.cluster_min_points
-    both = core[pairs[:, 0]] & core[pairs[:, 1]]
-    cp = pairs[both]
-    graph = coo_matrix((np.ones(cp.shape[0]), (cp[:, 0], cp[:, 1])), shape=(n, n))
-    _, comp = connected_components(graph, directed=False)
-    labels = np.where(core, comp, -1)
-    # Border points join the cluster of a core neighbour (the first in pair order).
-    mixed = pairs[core[pairs[:, 0]] ^ core[pairs[:, 1]]]  # (Q, 2) one core, one border
-    first_is_core = core[mixed[:, 0]]
-    border = np.where(first_is_core, mixed[:, 1], mixed[:, 0])
-    owner = np.where(first_is_core, mixed[:, 0], mixed[:, 1])
-    b_unique, first = np.unique(border, return_index=True)
-    labels[b_unique] = labels[owner[first]]
+    # Core points (≥ cluster_min_points within eps, self included) joined through core–core
+    # pairs; a border point joins the cluster of its first core neighbour in pair order.
+    labels = dbscan_labels(n, pairs.astype(np.int64, copy=False), options.cluster_min_points)
     return _relabel(labels)
 
 

@@ -328,11 +328,21 @@ class RenderVisionOptions:
     # is still rendered and tracked (Lucas–Kanade needs the small steps between consecutive
     # frames) and the controller still decides on every frame, on the points the loop
     # remembers. A frame whose geometry fails is followed by another try on the next frame.
-    # 1: geometry on every frame, the default. Measured on the 30-scene render campaign
-    # (benchmarks/bench_fly.py --render-scenes 30): 3 makes the warm loop about 3x real time
-    # on the demo but cost three scenes that 1 flies (2, 25 of seed 0 collide), so the
-    # speed is not bought with safety by default.
+    # 1: geometry on every frame. A fixed 3 makes the warm demo loop about 3x real time but
+    # costs scenes of the render campaign that 1 flies (benchmarks/bench_fly.py
+    # --render-scenes 30): the cadence that matters near an obstacle is the next option's.
     geometry_every: int = 1
+    # While the way ahead is clear, geometry on one frame in this many instead (never fewer
+    # than geometry_every): "clear" means the last estimate put no point within
+    # near_range_m (horizontally) of the vehicle inside the altitude slab ± near_slab_m, and
+    # that estimate succeeded (a failed or uncertain pose is retried on the next frame). An
+    # obstacle is then seen at most clear_geometry_every − 1 frames late, far from it; near
+    # it every frame carries an estimate. 1: no adaptive cadence.
+    clear_geometry_every: int = 3
+    # An obstacle first seen at the camera's 15 m reach crosses near_range_m well before the
+    # fuzzy decision distance (5 m, Table 2's "zero"): 2 s of flight at 1.5 m/s beyond it.
+    near_range_m: float = 8.0
+    near_slab_m: float = 1.0  # the obstacle zone's altitude slab (avoidance.ZoneOptions) [m]
     # Compare each frame's points with the renderer's true depth (VisionFrame.depth_rel_error):
     # a diagnostic for benchmarks and tests; the vehicle never sees it.
     measure_depth: bool = False
@@ -353,6 +363,9 @@ class RenderVisionOptions:
         checks.boolean(self, "check_rotation")
         checks.integer(self, "refine_max_points", minimum=0)
         checks.integer(self, "geometry_every", minimum=1)
+        checks.integer(self, "clear_geometry_every", minimum=1)
+        checks.positive(self, "near_range_m")
+        checks.positive(self, "near_slab_m")
         from quadavoid.recon.twoview import METHODS
 
         checks.one_of(self, "method", METHODS)
@@ -491,6 +504,7 @@ class RenderVision:
         self._history: list[tuple[Any, Any, np.ndarray, np.ndarray]] = []
         self._since_geometry = o.geometry_every  # frames since the last geometry attempt
         self._geometry_failed = False  # the last attempt gave no estimate: try the next frame
+        self._near = True  # the last estimate saw a point near the way (full cadence)
 
     def observe(self, t: float, state: np.ndarray) -> VisionFrame:
         from quadavoid.recon import ReconstructionError, estimate_two_view
@@ -519,7 +533,10 @@ class RenderVision:
 
         if key is None:
             return frame(reason="no keyframe far enough back")
-        if self._since_geometry < self.options.geometry_every and not self._geometry_failed:
+        every = self.options.geometry_every
+        if not self._near:
+            every = max(every, self.options.clear_geometry_every)
+        if self._since_geometry < every and not self._geometry_failed:
             return frame(ok=True, reason="between geometry frames", estimated=False)
         self._since_geometry = 0
         self._geometry_failed = True  # until this attempt gives points
@@ -544,7 +561,18 @@ class RenderVision:
         if depth0 is not None:
             errors = _depth_rel_error(X1, pix0[result.point_match_index[near]], depth0)
         self._geometry_failed = False
+        self._near = self._sees_near(pts, position_est)
         return frame(pts, True, "", errors)
+
+    def _sees_near(self, points_in_base: np.ndarray, position: np.ndarray) -> bool:
+        """Whether any point (N, 3) lies within near_range_m horizontally of ``position`` (3,)
+        and inside its altitude slab."""
+        o = self.options
+        rel = points_in_base - position
+        close = (np.hypot(rel[:, 0], rel[:, 1]) <= o.near_range_m) & (
+            np.abs(rel[:, 2]) <= o.near_slab_m
+        )
+        return bool(close.any())
 
 
 def _depth_rel_error(points_in_cam: np.ndarray, pixels: np.ndarray, rendering: Any):

@@ -74,17 +74,24 @@ def test_demo_with_rendered_vision_meets_the_bars(correspondences):
     estimated = [f for f in lf.log.frames if f.ok and f.estimated]
     err = np.concatenate([f.depth_rel_error for f in estimated])
     assert np.nanmedian(err) < 0.025
-    # Geometry on one frame in geometry_every, retried on the next frame after a failure:
-    # once a keyframe is far enough back, every frame (geometry_every 1, the default) or about
-    # one in geometry_every (more where geometry failed) carries an estimate, the others are
-    # tracked only.
-    every = render.geometry_every
+    # The adaptive cadence, once a keyframe is far enough back: after an estimate with a point
+    # within near_range_m (horizontally, in the altitude slab) of the camera, the next frame
+    # carries an estimate too; otherwise at most clear_geometry_every − 1 frames are tracked
+    # only; a failed frame is retried on the next.
     looked = [r for r in lf.log if r.frame is not None]
     paired = [r for r in looked if r.reason != "no keyframe far enough back"]
-    if every == 1:
-        assert all(r.frame.estimated for r in paired if r.frame.ok)
-    else:
-        assert len(paired) / every - 1 <= len(estimated) <= len(paired) / (every - 1)
+    k_est = [k for k, r in enumerate(paired) if r.frame.ok and r.frame.estimated]
+    assert np.diff(k_est).max() <= render.clear_geometry_every
+    near_seen = 0
+    for k in k_est[:-1]:
+        f = paired[k].frame
+        rel = f.points_in_base - f.T_world_from_cam[:3, 3]
+        slab = np.abs(rel[:, 2]) <= render.near_slab_m
+        if slab.any() and np.hypot(rel[slab, 0], rel[slab, 1]).min() < render.near_range_m:
+            near_seen += 1
+            assert paired[k + 1].frame.estimated or not paired[k + 1].frame.ok
+    assert near_seen > 20  # the approach to the box and the way round it
+    assert len(k_est) < len(paired) - 10  # and the clear stretches skip frames
     between = [f for f in lf.log.frames if f.ok and not f.estimated]
     assert all(len(f.points_in_base) == 0 and f.depth_rel_error is None for f in between)
     # every frame's stages are timed, wall and CPU; geometry's where it ran
@@ -96,6 +103,10 @@ def test_render_vision_options_are_checked():
     with pytest.raises(OptionsError) as exc:
         RenderVisionOptions(correspondences="orb")
     assert exc.value.field == "correspondences"
+    for name, bad in (("clear_geometry_every", 0), ("near_range_m", 0.0), ("near_slab_m", -1.0)):
+        with pytest.raises(OptionsError) as exc:
+            RenderVisionOptions(**{name: bad})
+        assert exc.value.field == name
     with pytest.raises(OptionsError) as exc:
         LoopOptions(render="klt")
     assert exc.value.field == "render"
@@ -258,7 +269,7 @@ def _frames_towards_the_box(vision, n):
 def test_render_vision_runs_geometry_on_one_frame_in_geometry_every(every):
     from quadavoid.sim.vision import RenderVision
 
-    options = RenderVisionOptions(geometry_every=every, measure_depth=True)
+    options = RenderVisionOptions(geometry_every=every, measure_depth=True, near_range_m=100.0)
     frames = _frames_towards_the_box(RenderVision(load_world("demo"), options=options), 14)
     paired = [f for f in frames if f.reason != "no keyframe far enough back"]
     assert 8 <= len(paired) <= 10 and all(f.ok for f in paired)  # a keyframe 0.6 m back
@@ -269,6 +280,23 @@ def test_render_vision_runs_geometry_on_one_frame_in_geometry_every(every):
     # The estimated frames' points against the renderer's true depth.
     err = np.concatenate([f.depth_rel_error for f in paired if f.estimated])
     assert len(err) > 200 and np.nanmedian(err) < 0.03
+
+
+@pytest.mark.parametrize("near_range_m", [0.1, 100.0])
+def test_render_vision_runs_geometry_on_one_frame_in_clear_geometry_every_while_clear(
+    near_range_m,
+):
+    from quadavoid.sim.vision import RenderVision
+
+    # Flying towards the box, its nearest points inside the altitude slab are 6–10 m away
+    # (measured): none within 0.1 m (the way is clear: one frame in three), some within
+    # 100 m (geometry on every frame).
+    options = RenderVisionOptions(clear_geometry_every=3, near_range_m=near_range_m)
+    frames = _frames_towards_the_box(RenderVision(load_world("demo"), options=options), 14)
+    paired = [f for f in frames if f.reason != "no keyframe far enough back"]
+    assert 8 <= len(paired) <= 10 and all(f.ok for f in paired)
+    every = 3 if near_range_m < 1.0 else 1
+    assert [k for k, f in enumerate(paired) if f.estimated] == list(range(0, len(paired), every))
 
 
 def test_memory_keeps_its_points_over_frames_without_an_estimate(demo):
