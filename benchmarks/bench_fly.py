@@ -4,7 +4,7 @@
 * ``demo_realtime_factor``: simulated seconds per wall second of the demo flight in a warm
   process (the loop itself) with rendered vision (render → tracked or matched keypoints →
   eight-point/RANSAC → Eq. 4 → Eq. 6 → fuzzy → PID → plant), default options (``klt``,
-  geometry on one frame in three);
+  the adaptive geometry cadence);
 * ``vision_ms``: the per-frame time of each stage of that flight, median and mean over the
   camera frames, wall and process CPU (render, detect, track, match, undistort, ransac,
   homography, pose, refine, triangulate, eq6, memory, zone, control), and ``zone`` / ``control``
