@@ -40,9 +40,17 @@ def _apply(T: np.ndarray, points: np.ndarray) -> np.ndarray:
 
 
 def _null_vector(A: np.ndarray) -> np.ndarray:
-    """Right singular vector of the smallest singular value of each (..., r, c) matrix."""
-    full = A.shape[-2] < A.shape[-1]  # a minimal sample: the null space needs the full V
-    _, _, Vt = np.linalg.svd(A, full_matrices=full)
+    """Right singular vector of the smallest singular value of each (..., r, c) matrix.
+
+    A minimal sample (r < c, e.g. eight-point's 8 × 9) has an exact null space: the last
+    column of Q in the complete QR factorization of Aᵀ is orthogonal to A's row space, the
+    same vector as the SVD's last right singular vector (up to sign, ~1e-16), for a third of
+    the cost of the SVD of a batch of 8 × 9 samples.
+    """
+    if A.shape[-2] < A.shape[-1]:
+        Q, _ = np.linalg.qr(np.swapaxes(A, -1, -2), mode="complete")
+        return Q[..., :, -1]
+    _, _, Vt = np.linalg.svd(A, full_matrices=False)
     return Vt[..., -1, :]
 
 
