@@ -315,6 +315,25 @@ def test_open3d_and_scipy_backends_agree():
     assert (a.d, a.theta, a.alpha1, a.alpha2, a.turn) == (b.d, b.theta, b.alpha1, b.alpha2, b.turn)
 
 
+@pytest.mark.parametrize("backend", ["open3d", "scipy"])
+def test_dbscan_labels_cores_borders_and_noise_from_first_principles(backend):
+    if backend == "open3d":
+        try:
+            from quadavoid.deps import import_open3d
+
+            import_open3d()
+        except DependencyError as exc:
+            pytest.skip(str(exc))
+    # Two chains of points 0.4 m apart along x, eps 1 m, 4 points (self included) make a core:
+    # a chain's end points see 2 others (border), the inner ones 3 or 4 (core); x = 10 sees
+    # none (noise). No distance equals eps.
+    # The later chain comes first, so it is cluster 0.
+    xs = [20.0, 20.4, 20.8, 21.2, 21.6, 10.0, 0.0, 0.4, 0.8, 1.2, 1.6]
+    pts = np.array([[x, 0.0, 1.0] for x in xs])
+    labels = cluster_points(pts, ZoneOptions(backend=backend))
+    np.testing.assert_array_equal(labels, [0, 0, 0, 0, 0, -1, 1, 1, 1, 1, 1])
+
+
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
