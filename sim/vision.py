@@ -339,8 +339,9 @@ class RenderVisionOptions:
     # obstacle is then seen at most clear_geometry_every − 1 frames late, far from it; near
     # it every frame carries an estimate. 1: no adaptive cadence.
     clear_geometry_every: int = 3
-    # An obstacle first seen at the camera's 15 m reach crosses near_range_m well before the
-    # fuzzy decision distance (5 m, Table 2's "zero"): 2 s of flight at 1.5 m/s beyond it.
+    # An obstacle first seen far ahead (the zone looks 15 m ahead) brings back the full
+    # cadence 3 m before the fuzzy decision distance (5 m, the peak of Table 2's "zero"):
+    # 2 s of flight at 1.5 m/s.
     near_range_m: float = 8.0
     near_slab_m: float = 1.0  # the obstacle zone's altitude slab (avoidance.ZoneOptions) [m]
     # Compare each frame's points with the renderer's true depth (VisionFrame.depth_rel_error):
