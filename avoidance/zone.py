@@ -58,10 +58,11 @@ class ZoneOptions:
     # belong to one obstacle.
     cluster_eps_m: float = 1.0
     cluster_min_points: int = 4
-    # "open3d" (remove_statistical_outlier, cluster_dbscan) or "scipy" (cKDTree + connected
-    # components, same algorithms and the same labels on our scenes). Measured on 2 cores
-    # (benchmarks/bench_fuzzy.py, outlier removal + DBSCAN) open3d takes 9.5 ms vs scipy's
-    # 14 ms at 2 000 points (about even on one thread), and 0.7 s vs 2.4 s at 20 000. The
+    # "open3d" (remove_statistical_outlier, cluster_dbscan) or "scipy" (cKDTree + a union–find
+    # over the core pairs, same algorithms and the same labels on our scenes). Measured on 2
+    # cores (benchmarks/bench_fuzzy.py, outlier removal + DBSCAN) open3d took 9.5 ms vs scipy's
+    # 14 ms at 2 000 points (about even on one thread), and 0.7 s vs 2.4 s at 20 000, when the
+    # scipy backend still joined clusters by scipy.sparse's connected components. The
     # closed loop's zone holds ~1 600 points, where the whole zone costs the same either way
     # (4–5 ms a frame, the demo flight's zones replayed on a loaded machine), and open3d's
     # import costs 2–3 s of start-up: scipy is the default, open3d for large clouds.
