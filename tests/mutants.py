@@ -931,8 +931,8 @@ MUTANTS: tuple[Mutant, ...] = (
         (
             (
                 "recon/pose.py",
-                "rows.append(x[:, k, None] * M[..., 2, :] - M[..., k, :])",
-                "rows.append(x[:, k, None] * M[..., 2, :] - M[..., 1 - k, :])",
+                "rows.append([x[:, k] * M[..., 2, j] - M[..., k, j] for j in range(4)])",
+                "rows.append([x[:, k] * M[..., 2, j] - M[..., 1 - k, j] for j in range(4)])",
             ),
         ),
         RECON,
@@ -988,7 +988,13 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant(
         "eq4_rhs_sign",
         "Eq. 4: right-hand side u·m34 − m14 (sign)",
-        (("recon/pose.py", "b = -A4[..., 3]", "b = A4[..., 3]"),),
+        (
+            (
+                "recon/pose.py",
+                "g = [-dot(i, 3) for i in range(3)]",
+                "g = [dot(i, 3) for i in range(3)]",
+            ),
+        ),
         RECON,
     ),
     Mutant(
