@@ -17,10 +17,14 @@ each one buys (all off is the paper's controller with its side hysteresis, ``fuz
   from where the vehicle already points. Straight at the target this is the paper's α1 > α2
   (the larger angle is the longer way round); turned away after one obstacle it keeps the
   vehicle from swinging across the next one.
-* ``top`` — the obstacle's top: points are kept from ``slab_below_m`` under the flight altitude
-  (a box whose top is just under the altitude keeps enough points to be seen), and a zone whose
-  highest point lies more than ``fly_over_m`` under the altitude is flown over (dropped, and the
-  zone recomputed without it).
+* ``top`` — the obstacle's top: only a point at most ``fly_over_m`` under the flight altitude
+  can be hit (the vehicle's radius and margin), so a box whose top lies lower is flown over.
+  Points down to ``slab_below_m`` under the altitude are kept only where they lie under an
+  obstacle that can be hit — within ``top_reach_m`` horizontally of a point that can — so that
+  a box whose top is just under the altitude keeps enough points (its faces below) to be seen.
+  Low points elsewhere (the ground, kerbs, a car's bonnet beside a wall) are dropped, point by
+  point: clustered with the obstacles they would join them into one region reaching along the
+  street, whose nearest point B is the ground under the vehicle.
 * ``economy`` — Table 2 turns hard (−52° for B 6 m straight ahead, whatever the obstacle's
   width); the command is held to at most ``max_overturn_deg`` beyond the heading that clears
   the zone's edge on the chosen side (as ``extent``), which shortens the detour round a narrow
@@ -95,7 +99,11 @@ class FuzzyPlusOptions:
     gap_lookahead_m: float = 3.0
     slab_below_m: float = 2.0  # top: points kept down to this under the altitude
     slab_above_m: float = 1.0  # top: and up to this above it
-    fly_over_m: float = 0.8  # top: a zone whose top is this far under the altitude is flown over
+    fly_over_m: float = 0.8  # top: points this far under the altitude cannot be hit (0.3 + 0.5 m)
+    # top: a lower point is kept within this horizontally of one that can be hit (the same
+    # obstacle's face below the band: twice the 0.25 m spacing of points on a face, inside the
+    # zone's 1 m clustering radius).
+    top_reach_m: float = 0.5
     max_overturn_deg: float = 15.0  # economy: the most the command turns past the clearing heading
     # path_check: the speed the vehicle cruises at (sim.params.Gains.cruise_speed), how far
     # ahead its path is flown, the fan of headings tried, the points' height band (± this about
@@ -122,7 +130,7 @@ class FuzzyPlusOptions:
                 raise OptionsError(f"fuzzy_plus.{name}", f"must be finite and > 0, got {v}")
         for name in (
             "commit_release_s", "switch_margin_deg", "min_gap_m", "clearance_m",
-            "min_side_gap_m", "gap_lookahead_m", "fly_over_m", "max_overturn_deg",
+            "min_side_gap_m", "gap_lookahead_m", "fly_over_m", "max_overturn_deg", "top_reach_m",
         ):  # fmt: skip
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
@@ -205,22 +213,27 @@ class FuzzyPlusController:
         o = self.options
         if not o.top:
             return obstacle_zone(points, position, heading, self.goal, self.zone_options)
+        return obstacle_zone(self._hittable(points, position), position, heading, self.goal,
+                             self.zone_options)  # fmt: skip
+
+    def _hittable(self, points: np.ndarray, position: np.ndarray) -> np.ndarray:
+        """``top``: the points of the slab that belong to obstacles the vehicle can hit: those
+        at most ``fly_over_m`` under the altitude, and the lower ones within ``top_reach_m``
+        of those horizontally."""
+        o = self.options
         dz = points[:, 2] - position[2]
         pts = points[(dz >= -o.slab_below_m) & (dz <= o.slab_above_m)]
-        for _ in range(4):
-            zone = obstacle_zone(pts, position, heading, self.goal, self.zone_options)
-            if zone.geometry is None:
-                return zone
-            top = max(zone.obstacles[i].z_max for i in zone.zone)
-            if top >= position[2] - o.fly_over_m:
-                return zone
-            # Low enough to fly over: forget it and look again.
-            drop = np.concatenate([zone.obstacles[i].points_in_base for i in zone.zone])
-            from scipy.spatial import cKDTree
+        hit = pts[:, 2] >= position[2] - o.fly_over_m
+        if hit.all():
+            return pts
+        if not hit.any():
+            return pts[:0]
+        from scipy.spatial import cKDTree
 
-            dist, _ = cKDTree(drop).query(pts, distance_upper_bound=1e-9)
-            pts = pts[~np.isfinite(dist)]
-        return obstacle_zone(pts, position, heading, self.goal, self.zone_options)
+        dist, _ = cKDTree(pts[hit, :2]).query(pts[~hit, :2], distance_upper_bound=o.top_reach_m)
+        keep = hit.copy()
+        keep[~hit] = np.isfinite(dist)
+        return pts[keep]
 
     # -- the side ----------------------------------------------------------------------------
 

@@ -164,3 +164,42 @@ def test_path_check_sends_a_heading_whose_path_clears_every_point():
     assert checked.heading is not None
     assert wrap_angle(checked.heading - math.radians(60)) > 0  # a left turn
     assert _independent_clearance(flat, 60, math.degrees(checked.heading)) >= 0.8 - 0.01
+
+
+# A street at camera height (KITTI's 1.7 m): the road under the vehicle is seen as points too.
+STREET_Z = 1.7
+STREET_GOAL = np.array([20.0, 0.0, STREET_Z])
+
+
+def _road(x0, x1, y0, y1, h=0.5):
+    """Points on the ground (z = 0) every ``h`` m."""
+    xs, ys = np.meshgrid(np.arange(x0, x1 + 1e-9, h), np.arange(y0, y1 + 1e-9, h))
+    return np.column_stack([xs.ravel(), ys.ravel(), np.zeros(xs.size)])
+
+
+def test_top_ignores_road_patches_that_cannot_be_hit():
+    # Six road markings of 1 × 1 m, 2.5 m apart along the way: nothing within 0.8 m of the
+    # altitude (1.7 m above them), so nothing to avoid: fly to the target.
+    marks = np.vstack([_road(2.0 + 2.5 * k, 3.0 + 2.5 * k, -0.5, 0.5) for k in range(6)])
+    d = FuzzyPlusController(STREET_GOAL, FULL.only("top")).decide(0.0, state(z=STREET_Z), marks)
+    assert d.name == "fly_to_target" and d.heading is None
+
+
+def test_top_keeps_the_road_out_of_a_car_in_the_way():
+    # A car 8–12 m ahead, y −1.5…1, 0.3–1.5 m high (its top 0.2 m under the altitude: it can be
+    # hit), on a road seen from x = 0 to 14 m, 5 m either side. The nearest point that can be
+    # hit is its near face: d = 8 m (less at most top_reach_m, the road at the car's foot), and
+    # the command turns round it: past the corner on the chosen side by at least the 0.8 m
+    # clearance's tangent, and no more than economy's 15° beyond that.
+    car = box(8.0, 12.0, -1.5, 1.0, 0.3, 1.5)
+    pts = np.vstack([_road(0.0, 14.0, -5.0, 5.0), car])
+    d = FuzzyPlusController(STREET_GOAL, FULL).decide(0.0, state(z=STREET_Z), pts)
+    assert d.name in ("turn_left", "turn_right")
+    assert 8.0 - 0.5 - 1e-9 <= d.d <= 8.0 + 1e-9  # top_reach_m = 0.5
+    corner = (8.0, 1.0) if d.name == "turn_left" else (8.0, -1.5)
+    sign = 1.0 if d.name == "turn_left" else -1.0
+    tangent = math.degrees(
+        math.atan2(corner[1], corner[0]) + sign * math.asin(0.8 / math.hypot(*corner))
+    )
+    turn = sign * math.degrees(d.heading)
+    assert sign * tangent - 1e-6 <= turn <= sign * tangent + 15.0 + 1e-6
