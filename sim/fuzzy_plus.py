@@ -100,10 +100,11 @@ class FuzzyPlusOptions:
     slab_below_m: float = 2.0  # top: points kept down to this under the altitude
     slab_above_m: float = 1.0  # top: and up to this above it
     fly_over_m: float = 0.8  # top: points this far under the altitude cannot be hit (0.3 + 0.5 m)
-    # top: a lower point is kept within this horizontally of one that can be hit (the same
-    # obstacle's face below the band: twice the 0.25 m spacing of points on a face, inside the
-    # zone's 1 m clustering radius).
-    top_reach_m: float = 0.5
+    # top: a lower point is kept within this horizontally of one that can be hit: the zone's
+    # clustering radius (ZoneOptions.cluster_eps_m), points that close are one obstacle. 0.5 m
+    # shrank a box whose top lies 0.2 m under the altitude to the faces seen in the band, and
+    # the vehicle clipped the rest (default scene 20, seed 0).
+    top_reach_m: float = 1.0
     max_overturn_deg: float = 15.0  # economy: the most the command turns past the clearing heading
     # path_check: the speed the vehicle cruises at (sim.params.Gains.cruise_speed), how far
     # ahead its path is flown, the fan of headings tried, the points' height band (± this about

@@ -195,7 +195,7 @@ def test_top_keeps_the_road_out_of_a_car_in_the_way():
     pts = np.vstack([_road(0.0, 14.0, -5.0, 5.0), car])
     d = FuzzyPlusController(STREET_GOAL, FULL).decide(0.0, state(z=STREET_Z), pts)
     assert d.name in ("turn_left", "turn_right")
-    assert 8.0 - 0.5 - 1e-9 <= d.d <= 8.0 + 1e-9  # top_reach_m = 0.5
+    assert 8.0 - 1.0 - 1e-9 <= d.d <= 8.0 + 1e-9  # top_reach_m = 1.0
     corner = (8.0, 1.0) if d.name == "turn_left" else (8.0, -1.5)
     sign = 1.0 if d.name == "turn_left" else -1.0
     tangent = math.degrees(
