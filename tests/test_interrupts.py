@@ -23,6 +23,14 @@ pytestmark = pytest.mark.slow
 TIMEOUT_S = 900.0  # overall bound of one poll; generous for a loaded 2-core machine
 
 
+def _default_sigint() -> None:
+    """In the child before exec: SIGINT back to its default. A test run started in the
+    background inherits SIGINT ignored (as a non-interactive shell starts `cmd &`), and Python
+    installs no KeyboardInterrupt handler for an ignored SIGINT: the interruption tests would
+    then interrupt nothing."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _start(args: list[str], cwd: Path) -> subprocess.Popen:
     env = dict(os.environ, HOME=str(cwd / "home"), QUADAVOID_DEBUG="0")
     return subprocess.Popen(
@@ -33,6 +41,7 @@ def _start(args: list[str], cwd: Path) -> subprocess.Popen:
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=_default_sigint,
     )
 
 
@@ -164,7 +173,7 @@ def test_a_signal_during_shutdown_exits_at_once_without_a_traceback(tmp_path, si
     env = dict(os.environ, HOME=str(tmp_path / "home"), QUADAVOID_DEBUG="0")
     proc = subprocess.Popen(
         [sys.executable, "-c", code], cwd=tmp_path, env=env, stdin=subprocess.DEVNULL,
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=_default_sigint,
     )  # fmt: skip
     lines = []
     _wait_for(lambda: (lines.append(proc.stdout.readline()) or "shutting down" in lines[-1]),

@@ -33,6 +33,14 @@ SCENES, SEED, CONTROLLERS = 4, 3, ("fuzzy", "none")
 TIMEOUT_S = 900.0  # overall bound on any wait: generous, only there so a hang cannot last forever
 
 
+def _default_sigint() -> None:
+    """In the child before exec: SIGINT back to its default. A test run started in the
+    background inherits SIGINT ignored (as a non-interactive shell starts `cmd &`), and Python
+    installs no KeyboardInterrupt handler for an ignored SIGINT: the interruption tests would
+    then interrupt nothing."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _env() -> dict[str, str]:
     """The environment for child processes: they import this same quadavoid."""
     env = dict(os.environ)
@@ -211,6 +219,7 @@ def test_an_interrupted_campaign_resumes_to_the_uninterrupted_csv(tmp_path, seri
         env=_env(),
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=_default_sigint,
     )
     try:
 
