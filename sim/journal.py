@@ -226,11 +226,9 @@ def _create(folder: Path, params: CampaignParams) -> bool:
 
 
 def _write_params(folder: Path, params: CampaignParams) -> None:
-    """``campaign.json``, written whole or not at all (a temporary file, then a rename)."""
+    """``campaign.json``, written whole or not at all."""
     text = json.dumps({"format": _FORMAT, **params.to_dict()}, indent=2) + "\n"
-    tmp = folder / f".{PARAMS_FILE}.tmp"
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, folder / PARAMS_FILE)
+    fileio.write_text_atomic(folder / PARAMS_FILE, text, force=True)
 
 
 @contextlib.contextmanager

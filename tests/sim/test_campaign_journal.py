@@ -123,7 +123,10 @@ def test_the_staging_folder_appears_whole_or_not_at_all(tmp_path, monkeypatch, a
     def interrupt(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(journal.os, "replace" if at == "params" else "rename", interrupt)
+    if at == "params":
+        monkeypatch.setattr(journal.fileio, "write_text_atomic", interrupt)
+    else:
+        monkeypatch.setattr(journal.os, "rename", interrupt)
     with pytest.raises(KeyboardInterrupt), _open(tmp_path / ".c.partial"):
         pass
     assert list(tmp_path.iterdir()) == [] and not can_resume(tmp_path / "c")
