@@ -25,15 +25,18 @@ from quadavoid.sim.loop import LoopOptions, fly_world
 _SCENE: dict[str, Any] = {}
 
 
-def switches_of(variant: str) -> dict[str, bool]:
+def options_of(variant: str) -> FuzzyPlusOptions:
+    """The variant's options, through :meth:`FuzzyPlusOptions.only` (the ablation's rows)."""
     if variant == "all":
-        return dict.fromkeys(SWITCHES, True)
+        return FuzzyPlusOptions()
     if variant == "none":
-        return dict.fromkeys(SWITCHES, False)
+        return FuzzyPlusOptions().only()
     name = variant[1:]
     if variant[:1] not in "+-" or name not in SWITCHES:
         raise SystemExit(f"unknown variant {variant!r}: all, none, -SWITCH or +SWITCH {SWITCHES}")
-    return {k: (k == name) if variant[0] == "+" else (k != name) for k in SWITCHES}
+    if variant[0] == "+":
+        return FuzzyPlusOptions().only(name)
+    return FuzzyPlusOptions().only(*(s for s in SWITCHES if s != name))
 
 
 def _task(job: tuple[str, int, int, str, int]) -> dict[str, Any]:
@@ -48,7 +51,7 @@ def _task(job: tuple[str, int, int, str, int]) -> dict[str, Any]:
         vision="points",
         controller="fuzzy-plus",
         seed=seed + m.index,
-        controller_options=ControllerOptions(fuzzy_plus=FuzzyPlusOptions(**switches_of(variant))),
+        controller_options=ControllerOptions(fuzzy_plus=options_of(variant)),
     )
     s = fly_world(world, options).summary()
     return {
@@ -73,7 +76,7 @@ def main() -> None:
     args = ap.parse_args()
     variants = [v for v in args.variants.split(",") if v]
     for v in variants:
-        switches_of(v)
+        options_of(v)
     only = [int(x) for x in args.only.split(",") if x] or list(range(args.flights))
     jobs = [(args.rec, args.seed, args.flights, v, i) for i in only for v in variants]
     with open_executor(ExecutorOptions(workers=args.workers)) as ex:
