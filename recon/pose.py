@@ -115,6 +115,16 @@ def depths(
     return z1, z2
 
 
+def reprojection_errors(M: np.ndarray, X: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Pixel distance (N,) between the projections of points X (N, 3) by M (3, 4) (Eq. 3) and
+    the image points x (N, 2); inf for a point on or behind the camera's principal plane."""
+    p = X @ M[:, :3].T + M[:, 3]
+    z = p[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        e = np.linalg.norm(p[:, :2] / z[:, None] - x, axis=1)
+    return np.where(z > 0, e, np.inf)
+
+
 def triangulation_angles(R: np.ndarray, t: np.ndarray, points_in_cam1: np.ndarray) -> np.ndarray:
     """Angle (rad) at each point between the rays to the two camera centres; (N, 3) -> (N,)."""
     c2 = -R.T @ t  # camera 2's centre in camera 1

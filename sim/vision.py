@@ -41,7 +41,12 @@ from quadavoid.frames import (
 from quadavoid.progress import Laps
 from quadavoid.recon.features import FeatureOptions
 from quadavoid.recon.flow import TrackerOptions
-from quadavoid.recon.pose import projection_from_KRt, triangulate_linear
+from quadavoid.recon.pose import (
+    projection_from_KRt,
+    reprojection_errors,
+    triangulate_linear,
+    triangulation_angles,
+)
 from quadavoid.sim.params import SimulationError
 
 
@@ -218,6 +223,12 @@ class PointsVision:
         min_points: int = 3,
         min_baseline: float = 1.0,  # m back to the keyframe (see RenderVision for why)
         min_angle_deg: float = 1.0,  # ray angle below which a point's depth is dropped
+        # A point reprojecting farther than this from its pixel in either view is dropped, as
+        # recon.TwoViewOptions.max_reproj_error_px drops it. Eq. 4 minimises an algebraic
+        # error: for nearly parallel rays (far points near the direction of flight) pixel noise
+        # can put its solution anywhere, metres in front of the vehicle, far from both rays,
+        # at a ray angle that passes min_angle_deg (6-100 px off, walls scene 1, seed 0).
+        max_reproj_error_px: float = 4.0,
         odometry: Odometry | None = None,
     ):
         self.world = world
@@ -233,6 +244,7 @@ class PointsVision:
         self.min_points = min_points
         self.min_baseline = min_baseline
         self.min_angle = np.radians(min_angle_deg)
+        self.max_reproj_error_px = max_reproj_error_px
         self.odometry = odometry or Odometry(np.random.default_rng(seed + 1))
         self._history: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
 
@@ -272,12 +284,15 @@ class PointsVision:
         X1 = triangulate_linear(M1, M2, x1, x2)  # Eq. 4, camera-1 frame
         z2 = X1 @ T21[2, :3] + T21[2, 3]
         # Ray angle at the point: below min_angle its depth says nothing (see RenderVision).
-        c2 = -T21[:3, :3].T @ T21[:3, 3]  # camera 2's centre in camera 1
-        r1 = X1 / np.linalg.norm(X1, axis=1, keepdims=True)
-        r2 = X1 - c2
-        r2 /= np.linalg.norm(r2, axis=1, keepdims=True)
-        angle = np.arccos(np.clip(np.sum(r1 * r2, axis=1), -1.0, 1.0))
-        keep = (X1[:, 2] > 0.2) & (z2 > 0.2) & (X1[:, 2] < 40.0) & (angle >= self.min_angle)
+        angle = triangulation_angles(T21[:3, :3], T21[:3, 3], X1)
+        error = np.maximum(reprojection_errors(M1, X1, x1), reprojection_errors(M2, X1, x2))
+        keep = (
+            (X1[:, 2] > 0.2)
+            & (z2 > 0.2)
+            & (X1[:, 2] < 40.0)
+            & (angle >= self.min_angle)
+            & (error <= self.max_reproj_error_px)
+        )
         if keep.sum() < self.min_points:
             return VisionFrame(
                 t, np.zeros((0, 3)), False, "too few well-triangulated points", shown, None, T_est

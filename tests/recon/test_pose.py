@@ -14,6 +14,7 @@ from quadavoid.recon.pose import (
     pose_from_essential,
     projection_from_KRt,
     refine_relative_pose,
+    reprojection_errors,
     triangulate_linear,
 )
 
@@ -84,6 +85,22 @@ def test_triangulation_agrees_with_opencv(scene_factory):
         return np.sqrt(np.mean(np.concatenate(e) ** 2))
 
     assert reproj_rms(X) < 1.05 * reproj_rms(X_cv)  # as good a fit as OpenCV's
+
+
+def test_reprojection_errors_agree_with_opencv_and_mark_points_behind(scene_factory):
+    s = scene_factory(n=100, noise_px=1.0, seed=5)
+    K = s.camera.K
+    M2 = projection_from_KRt(K, s.R, s.t)
+    X = s.points_in_cam1
+    rvec, _ = cv2.Rodrigues(s.R)
+    proj = cv2.projectPoints(X, rvec, s.t, K, None)[0].reshape(-1, 2)
+    np.testing.assert_allclose(
+        reprojection_errors(M2, X, s.pixels2), np.linalg.norm(proj - s.pixels2, axis=1),
+        rtol=1e-9, atol=1e-9,
+    )  # fmt: skip
+    behind = X * np.array([1.0, 1.0, -1.0])  # mirrored through camera 1's principal plane
+    M1 = projection_from_KRt(K, np.eye(3), np.zeros(3))
+    assert np.isinf(reprojection_errors(M1, behind, s.pixels1)).all()
 
 
 def test_triangulation_batches_over_candidates(scene_factory):

@@ -202,6 +202,28 @@ def test_points_vision_triangulates_the_box(demo, noisy_odometry):
         assert np.median(err / rng_m) < 0.1
 
 
+def test_points_vision_puts_no_ghost_point_in_front_of_the_vehicle(demo):
+    # Eq. 4 minimises an algebraic error: for the nearly parallel rays of points near the
+    # direction of flight, 1 px of noise could put its solution a few decimetres in front of
+    # the vehicle, metres from the box and far from both rays (ghosts up to 100 px off, which
+    # turned the vehicle into a wall). Points reprojecting more than 4 px off are dropped.
+    # Measured over these six seeds: the nearest point came within 0.02–0.06 × the distance
+    # to the box before, 0.18–0.29 × after (two-view noise along the epipolar line remains).
+    box = demo.obstacles[0]
+    nearest = []
+    for seed in range(6):
+        vision = PointsVision(demo, seed=seed, pixel_sigma=1.0, dropout=0.0)
+        state = np.zeros(16)
+        for k in range(45):  # 6.6 m towards the box along the diagonal, level
+            state[0:3] = np.array([1.0, 1.0, 3.0]) + 0.15 * k * np.array([1, 1, 0]) / np.sqrt(2)
+            frame = vision.observe(0.1 * k, state)
+            if frame.ok and len(frame.points_in_base):
+                rng_m = np.linalg.norm(frame.points_in_base - state[0:3], axis=1)
+                nearest.append(rng_m.min() / abs(box.signed_distance(state[None, 0:3])[0]))
+    assert len(nearest) > 150
+    assert min(nearest) > 0.1
+
+
 def test_occlusion_and_field_of_view(demo):
     rng = np.random.default_rng(0)
     pts, normals = surface_keypoints(demo.obstacles, 10.0, rng)
