@@ -115,14 +115,15 @@ def depths(
     return z1, z2
 
 
-def reprojection_errors(M: np.ndarray, X: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """Pixel distance (N,) between the projections of points X (N, 3) by M (3, 4) (Eq. 3) and
-    the image points x (N, 2); inf for a point on or behind the camera's principal plane."""
-    p = X @ M[:, :3].T + M[:, 3]
-    z = p[:, 2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        e = np.linalg.norm(p[:, :2] / z[:, None] - x, axis=1)
-    return np.where(z > 0, e, np.inf)
+def ray_angles(K: np.ndarray, R: np.ndarray, x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
+    """Angle (rad) between the rays of pixels x1 (N, 2) in camera 1 and x2 (N, 2) in camera 2
+    (both of intrinsics K, x2 = R x1 + t): the parallax the two observations show, whatever
+    point a triangulation returns for them. (N,)"""
+    Kinv = np.linalg.inv(K)
+    b1 = np.c_[x1, np.ones(len(x1))] @ Kinv.T
+    b2 = np.c_[x2, np.ones(len(x2))] @ Kinv.T @ R  # camera 2's rays, turned into camera 1
+    cos = (b1 * b2).sum(-1) / (np.linalg.norm(b1, axis=-1) * np.linalg.norm(b2, axis=-1))
+    return np.arccos(np.clip(cos, -1.0, 1.0))
 
 
 def triangulation_angles(R: np.ndarray, t: np.ndarray, points_in_cam1: np.ndarray) -> np.ndarray:

@@ -43,7 +43,7 @@ from quadavoid.recon.features import FeatureOptions
 from quadavoid.recon.flow import TrackerOptions
 from quadavoid.recon.pose import (
     projection_from_KRt,
-    reprojection_errors,
+    ray_angles,
     triangulate_linear,
     triangulation_angles,
 )
@@ -222,13 +222,16 @@ class PointsVision:
         # clustering (4 points within 1 m over the remembered frames) still rejects strays.
         min_points: int = 3,
         min_baseline: float = 1.0,  # m back to the keyframe (see RenderVision for why)
-        min_angle_deg: float = 1.0,  # ray angle below which a point's depth is dropped
-        # A point reprojecting farther than this from its pixel in either view is dropped, as
-        # recon.TwoViewOptions.max_reproj_error_px drops it. Eq. 4 minimises an algebraic
-        # error: for nearly parallel rays (far points near the direction of flight) pixel noise
-        # can put its solution anywhere, metres in front of the vehicle, far from both rays,
-        # at a ray angle that passes min_angle_deg (6-100 px off, walls scene 1, seed 0).
-        max_reproj_error_px: float = 4.0,
+        # Ray angle below which a point's depth is dropped: the angle between the two rays as
+        # observed (camera 2's bearing turned into camera 1 by the odometry's rotation), and
+        # at the point Eq. 4 returns. Eq. 4 minimises an algebraic error: for nearly parallel
+        # rays (far points near the direction of flight) pixel noise can put its solution
+        # metres in front of the vehicle, off both rays, where the angle at the point is large
+        # although the rays' own angle is a fraction of a degree (walls scene 1, seed 0: such
+        # ghosts 1 m ahead turned the vehicle into a wall). A reprojection-error test would
+        # also drop them, but it drops near points first: the odometry's centimetres of
+        # position error are pixels at 1–2 m.
+        min_angle_deg: float = 1.0,
         odometry: Odometry | None = None,
     ):
         self.world = world
@@ -244,7 +247,6 @@ class PointsVision:
         self.min_points = min_points
         self.min_baseline = min_baseline
         self.min_angle = np.radians(min_angle_deg)
-        self.max_reproj_error_px = max_reproj_error_px
         self.odometry = odometry or Odometry(np.random.default_rng(seed + 1))
         self._history: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
 
@@ -284,15 +286,12 @@ class PointsVision:
         X1 = triangulate_linear(M1, M2, x1, x2)  # Eq. 4, camera-1 frame
         z2 = X1 @ T21[2, :3] + T21[2, 3]
         # Ray angle at the point: below min_angle its depth says nothing (see RenderVision).
-        angle = triangulation_angles(T21[:3, :3], T21[:3, 3], X1)
-        error = np.maximum(reprojection_errors(M1, X1, x1), reprojection_errors(M2, X1, x2))
-        keep = (
-            (X1[:, 2] > 0.2)
-            & (z2 > 0.2)
-            & (X1[:, 2] < 40.0)
-            & (angle >= self.min_angle)
-            & (error <= self.max_reproj_error_px)
+        R21 = T21[:3, :3]
+        angle = np.minimum(
+            triangulation_angles(R21, T21[:3, 3], X1),
+            ray_angles(cam.K, R21, x1, x2),
         )
+        keep = (X1[:, 2] > 0.2) & (z2 > 0.2) & (X1[:, 2] < 40.0) & (angle >= self.min_angle)
         if keep.sum() < self.min_points:
             return VisionFrame(
                 t, np.zeros((0, 3)), False, "too few well-triangulated points", shown, None, T_est

@@ -13,8 +13,8 @@ from quadavoid.recon.pose import (
     motions_from_essential,
     pose_from_essential,
     projection_from_KRt,
+    ray_angles,
     refine_relative_pose,
-    reprojection_errors,
     triangulate_linear,
 )
 
@@ -87,20 +87,21 @@ def test_triangulation_agrees_with_opencv(scene_factory):
     assert reproj_rms(X) < 1.05 * reproj_rms(X_cv)  # as good a fit as OpenCV's
 
 
-def test_reprojection_errors_agree_with_opencv_and_mark_points_behind(scene_factory):
-    s = scene_factory(n=100, noise_px=1.0, seed=5)
-    K = s.camera.K
-    M2 = projection_from_KRt(K, s.R, s.t)
+def test_ray_angles_are_the_parallax_at_the_true_point(scene_factory):
+    # Noise-free rays meet at the point: their angle is the angle the two camera centres
+    # subtend there, computed here from the points and centres alone.
+    s = scene_factory(n=100, seed=5)
     X = s.points_in_cam1
-    rvec, _ = cv2.Rodrigues(s.R)
-    proj = cv2.projectPoints(X, rvec, s.t, K, None)[0].reshape(-1, 2)
+    c2 = -s.R.T @ s.t
+    a, b = X, X - c2
+    cos = (a * b).sum(1) / (np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1))
     np.testing.assert_allclose(
-        reprojection_errors(M2, X, s.pixels2), np.linalg.norm(proj - s.pixels2, axis=1),
-        rtol=1e-9, atol=1e-9,
-    )  # fmt: skip
-    behind = X * np.array([1.0, 1.0, -1.0])  # mirrored through camera 1's principal plane
-    M1 = projection_from_KRt(K, np.eye(3), np.zeros(3))
-    assert np.isinf(reprojection_errors(M1, behind, s.pixels1)).all()
+        ray_angles(s.camera.K, s.R, s.pixels1, s.pixels2), np.arccos(cos), atol=1e-9
+    )
+    # Camera 2 only turned: its rays are camera 1's, turned, and show no parallax.
+    Kx = np.c_[s.pixels1, np.ones(100)] @ np.linalg.inv(s.camera.K).T @ s.R.T @ s.camera.K.T
+    turned = Kx[:, :2] / Kx[:, 2:]
+    np.testing.assert_allclose(ray_angles(s.camera.K, s.R, s.pixels1, turned), 0.0, atol=1e-6)
 
 
 def test_triangulation_batches_over_candidates(scene_factory):

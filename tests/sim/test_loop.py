@@ -205,10 +205,10 @@ def test_points_vision_triangulates_the_box(demo, noisy_odometry):
 def test_points_vision_puts_no_ghost_point_in_front_of_the_vehicle(demo):
     # Eq. 4 minimises an algebraic error: for the nearly parallel rays of points near the
     # direction of flight, 1 px of noise could put its solution a few decimetres in front of
-    # the vehicle, metres from the box and far from both rays (ghosts up to 100 px off, which
-    # turned the vehicle into a wall). Points reprojecting more than 4 px off are dropped.
+    # the vehicle, metres from the box and off both rays, at a large angle at the point
+    # although the rays' own angle is tiny. The ray-angle test takes the smaller of the two.
     # Measured over these six seeds: the nearest point came within 0.02–0.06 × the distance
-    # to the box before, 0.18–0.29 × after (two-view noise along the epipolar line remains).
+    # to the box before, 0.24–0.38 × after (two-view noise along the epipolar line remains).
     box = demo.obstacles[0]
     nearest = []
     for seed in range(6):
