@@ -767,6 +767,14 @@ class MissionOptions:
     # Start and goal at least this far from the judge occupancy: room to turn round (the
     # vehicle turns with a ~3 m radius at cruise speed) and no goal hugging a wall.
     end_clearance_m: float = 2.5
+    # ... and at least this far (horizontally) from every point of the vision set within
+    # vision_slab_m of the altitude: a goal is a place the vehicle itself sees as free. The
+    # judge's free space can hold a few points of the vision set (a thin pole, a mirror seen
+    # from its frames only); a goal 1 m from them cannot be flown to with the controllers'
+    # clearance (0.8 m) from what they see, and the flight is lost circling round it (KITTI
+    # missions 21 and 28, seed 0).
+    end_vision_clearance_m: float = 1.5
+    vision_slab_m: float = 1.0  # the obstacle zone's altitude slab (avoidance.ZoneOptions)
     # The obstacle is one the vehicle can go round: the straight line runs inside the judge
     # geometry for at most this long ...
     max_blocked_m: float = 6.0
@@ -792,7 +800,8 @@ class MissionOptions:
 
     def __post_init__(self) -> None:
         for name in ("radius_m", "min_length_m", "max_length_m", "end_clearance_m",
-                     "max_blocked_m", "plan_margin_m", "lead_in_m"):  # fmt: skip
+                     "max_blocked_m", "plan_margin_m", "lead_in_m", "end_vision_clearance_m",
+                     "vision_slab_m"):  # fmt: skip
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
                 raise OptionsError(name, f"must be finite and > 0, got {v!r}")
@@ -852,11 +861,13 @@ def draw_missions(
     scene: RealScene, count: int, seed: int = 0, options: MissionOptions | None = None
 ) -> tuple[list[Mission], dict[str, Any]]:
     """Up to ``count`` missions whose straight line is blocked by the judge geometry at flight
-    altitude, with both ends in seen free space and a way round inside the covered region.
+    altitude, with both ends in seen free space (clear of the judge occupancy and of the
+    vision set's points) and a way round inside the covered region.
 
     Returns (missions, statistics of the draw: attempts and why candidates were refused)."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import dijkstra
+    from scipy.spatial import cKDTree
 
     o = options or MissionOptions()
     rng = np.random.default_rng(seed)
@@ -869,6 +880,13 @@ def draw_missions(
     flat = centres_all.reshape(-1, 2)
     clear = scene.occupancy.distance(np.column_stack([flat, np.full(len(flat), z)])).reshape(H, W)
     ends = cov.free & (clear >= o.end_clearance_m)
+    vis = scene.vision_points
+    vis = vis[np.abs(vis[:, 2] - z) <= o.vision_slab_m, :2]
+    seen_free = np.ones(H * W, dtype=bool)
+    if len(vis):
+        seen_free = cKDTree(vis).query(flat)[0] >= o.end_vision_clearance_m
+    ends_judge = int(ends.sum())
+    ends &= seen_free.reshape(H, W)
     walk = cov.covered & (clear >= o.radius_m + o.plan_margin_m)
     # 8-connected grid graph over walkable cells
     idx = np.arange(H * W).reshape(H, W)
@@ -885,7 +903,8 @@ def draw_missions(
     graph = coo_matrix((np.r_[w, w], (np.r_[r, c], np.r_[c, r])), shape=(H * W, H * W)).tocsr()
     cand = np.flatnonzero(ends.ravel())
     stats = {"attempts": 0, "too_short_or_long": 0, "not_blocked": 0, "blocked_too_long": 0,
-             "blocked_near_an_end": 0, "no_way_round": 0, "end_cells": len(cand)}  # fmt: skip
+             "blocked_near_an_end": 0, "no_way_round": 0, "end_cells": len(cand),
+             "end_cells_near_vision_points": ends_judge - len(cand)}  # fmt: skip
     missions: list[Mission] = []
     if len(cand) < 2:
         return missions, stats

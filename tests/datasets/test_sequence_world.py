@@ -108,9 +108,10 @@ def test_judge_options_name_the_field(kwargs, field):
     assert info.value.field == field
 
 
-def _box_scene(lo, hi):
+def _box_scene(lo, hi, vision_extra=None):
     """A RealScene holding one solid box (corners lo, hi) in a 60 × 40 m covered, seen-free
-    field: its faces sampled every 5 cm are both the vision and the judge set."""
+    field: its faces sampled every 5 cm are both the vision and the judge set (the vision set
+    also holds ``vision_extra`` (M, 3), points the judge does not see)."""
     from quadavoid.datasets.sequence_world import Coverage, RealScene
 
     axes = [np.arange(a, b + 1e-9, 0.05) for a, b in zip(lo, hi, strict=True)]
@@ -127,8 +128,40 @@ def _box_scene(lo, hi):
     K = np.array([[500.0, 0, 320], [0, 500.0, 240], [0, 0, 1]])
     occ = VoxelOccupancy(pts, opt.voxel_m, opt.min_voxel_points)
     cam = Camera(K, np.zeros(0), 640, 480)
-    return RealScene("box", "", cam, np.arange(3), T, np.array([0, 2]), np.array([1]), pts, pts,
+    vis = pts if vision_extra is None else np.concatenate([pts, vision_extra])
+    return RealScene("box", "", cam, np.arange(3), T, np.array([0, 2]), np.array([1]), vis, pts,
                      occ, cov, opt)  # fmt: skip
+
+
+def test_mission_ends_keep_clear_of_points_only_the_vision_set_sees():
+    """A goal is a place the vehicle itself sees as free: vision points the judge does not
+    hold (20 on each of ~40 poles spread over the field) keep both ends of every mission
+    end_vision_clearance_m away from them; the same poles 6 m above the altitude do not."""
+    from quadavoid.datasets.sequence_world import MissionOptions, draw_missions
+
+    lo, hi = (0.0, -1.0, 0.3), (2.0, 1.0, 2.5)
+    rng = np.random.default_rng(0)
+    poles = np.column_stack([rng.uniform(-18, 38, 40), rng.uniform(-18, 18, 40)])
+    poles = poles[np.hypot(poles[:, 0] - 1.0, poles[:, 1]) > 4.0]  # off the box
+    z = np.tile(np.linspace(1.2, 2.2, 20), len(poles))
+    extra = np.column_stack([np.repeat(poles, 20, axis=0), z])
+
+    def nearest_pole(missions):
+        ends = np.array([p[:2] for m in missions for p in (m.start, m.goal)])
+        return np.hypot(*(ends[:, None, :] - poles[None, :, :]).transpose(2, 0, 1)).min()
+
+    o = MissionOptions(min_length_m=8.0, max_length_m=20.0)
+    missions, stats = draw_missions(_box_scene(lo, hi, extra), 12, seed=3, options=o)
+    assert len(missions) == 12, stats
+    assert stats["end_cells_near_vision_points"] > 0
+    assert nearest_pole(missions) >= o.end_vision_clearance_m - 0.01
+    # Without the rule the same draw puts ends nearer than that.
+    loose = MissionOptions(min_length_m=8.0, max_length_m=20.0, end_vision_clearance_m=1e-6)
+    missions, _ = draw_missions(_box_scene(lo, hi, extra), 12, seed=3, options=loose)
+    assert nearest_pole(missions) < o.end_vision_clearance_m
+    high = extra + np.array([0.0, 0.0, 6.0])
+    _, stats = draw_missions(_box_scene(lo, hi, high), 12, seed=3, options=o)
+    assert stats["end_cells_near_vision_points"] == 0
 
 
 def _box_distance(p, lo, hi):
