@@ -9,13 +9,14 @@ one the connected components of the core–core graph give; only the cluster num
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
-_NJIT = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy"}
+from quadavoid.jit import njit
+
+_NJIT = {"nogil": True, "fastmath": False, "error_model": "numpy"}
 
 
-@numba.njit(**_NJIT)
+@njit(**_NJIT)
 def _root(parent, i):
     while parent[i] != i:
         parent[i] = parent[parent[i]]  # path halving
@@ -23,7 +24,7 @@ def _root(parent, i):
     return i
 
 
-@numba.njit(**_NJIT)
+@njit(**_NJIT)
 def dbscan_labels(n, pairs, min_points):
     """Cluster labels (n,) int64 from the pairs (P, 2) of points within the radius: a core
     point (≥ ``min_points`` within the radius, itself included) gets the index of its cluster's

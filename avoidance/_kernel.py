@@ -20,10 +20,12 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-_NJIT = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy"}
+from quadavoid.jit import njit
+
+_NJIT = {"nogil": True, "fastmath": False, "error_model": "numpy"}
 
 
-@numba.njit(**_NJIT)
+@njit(**_NJIT)
 def _interp_row(x, lo, step, n, samples, out):
     # Clip to the universe (scikit-fuzzy's default), then linear interpolation between samples.
     hi = lo + step * (n - 1)
@@ -42,7 +44,7 @@ def _interp_row(x, lo, step, n, samples, out):
         out[j] = samples[k, j] + t * (samples[k + 1, j] - samples[k, j])
 
 
-@numba.njit(**_NJIT)
+@njit(**_NJIT)
 def _clipped_triangle(p, xm, q, h, level):
     """Area and first moment of the triangle (p, 0)–(xm, h)–(q, 0) clipped at ``level``."""
     t = min(level, h)
@@ -58,7 +60,7 @@ def _clipped_triangle(p, xm, q, h, level):
     return a1 + a2 + a3, m
 
 
-@numba.njit(**_NJIT)
+@njit(**_NJIT)
 def _centroid(s, oa, ob, oc):
     """Exact centroid of max_k min(s_k, tri_k(y)); returns (value, area).
 
@@ -91,7 +93,7 @@ def _centroid(s, oa, ob, oc):
     return moment / area, area
 
 
-@numba.njit(**_NJIT)
+@njit(**_NJIT)
 def _eval_one(
     d, th, dlo, dstep, dsamp, alo, astep, asamp, rule_out, oa, ob, oc, ulo, uhi, mud, mua, s
 ):
@@ -110,7 +112,7 @@ def _eval_one(
     return _centroid(s, oa, ob, oc)
 
 
-@numba.njit(**_NJIT)
+@njit(**_NJIT)
 def evaluate_scalar(d, th, dlo, dstep, dsamp, alo, astep, asamp, rule_out, oa, ob, oc, ulo, uhi):
     mud = np.empty(dsamp.shape[1])
     mua = np.empty(asamp.shape[1])
@@ -120,7 +122,7 @@ def evaluate_scalar(d, th, dlo, dstep, dsamp, alo, astep, asamp, rule_out, oa, o
     )
 
 
-@numba.njit(**_NJIT)
+@njit(**_NJIT)
 def _batch_range(
     start,
     stop,
@@ -166,7 +168,7 @@ def _batch_range(
         )
 
 
-@numba.njit(**_NJIT)
+@njit(**_NJIT)
 def evaluate_batch(
     d, th, dlo, dstep, dsamp, alo, astep, asamp, rule_out, oa, ob, oc, ulo, uhi, out, area
 ):
@@ -192,7 +194,7 @@ def evaluate_batch(
     )
 
 
-@numba.njit(parallel=True, **_NJIT)
+@njit(parallel=True, **_NJIT)
 def evaluate_batch_parallel(
     d, th, dlo, dstep, dsamp, alo, astep, asamp, rule_out, oa, ob, oc, ulo, uhi, out, area
 ):

@@ -34,9 +34,10 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit, prange
+from numba import prange
 
 from quadavoid.frames import OPTICAL_AXIS_YAW_RAD
+from quadavoid.jit import njit
 from quadavoid.sim.params import (
     G_ABORT_TILT,
     G_CAPTURE,
@@ -124,25 +125,25 @@ class Log(NamedTuple):
     row0: int  # global index of the chunk's first row
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def wrap_angle(a):
     """Jitted twin of :func:`quadavoid.frames.wrap_angle`: wrap to [−π, π) (the short way)."""
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def heading_from_yaw(psi):
     """Jitted twin of :func:`quadavoid.frames.heading_from_yaw`: optical-axis heading of yaw ψ."""
     return wrap_angle(psi + OPTICAL_AXIS_YAW_RAD)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def yaw_from_heading(heading):
     """Jitted twin of :func:`quadavoid.frames.yaw_from_heading`: the yaw ψ that looks along it."""
     return wrap_angle(heading - OPTICAL_AXIS_YAW_RAD)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def euler_rates(sphi, cphi, sth, cth, p, q, r):
     """Eq. 7: (φ̇, θ̇, ψ̇) from the body rates (p, q, r), given sin/cos of φ and θ."""
     tth = sth / cth
@@ -153,7 +154,7 @@ def euler_rates(sphi, cphi, sth, cth, p, q, r):
     )
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def deriv(x, volt, fw, P, out):
     """ẋ = f(x, V) for one vehicle: Eq. 9 (translation, rotation), Eq. 7 (Euler rates), motors."""
     m = P[P_M]
@@ -209,7 +210,7 @@ def deriv(x, volt, fw, P, out):
         out[12 + j] = (kk * (volt[j] - kk * w) / res - d * w * w) / jr
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def rk4(x, volt, fw, dt, P, xn, k1, k2, k3, k4, xt):
     """One classical RK4 step with the voltages and wind held over the step (zero-order hold)."""
     deriv(x, volt, fw, P, k1)
@@ -228,7 +229,7 @@ def rk4(x, volt, fw, dt, P, xn, k1, k2, k3, k4, xt):
         xn[j] = x[j] + s * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def split(u, P, w2, u_ach):
     """Fig. 9 block 5: invert the thrust/torque map of Eq. 9.
 
@@ -265,7 +266,7 @@ def split(u, P, w2, u_ach):
     u_ach[3] = 4.0 * d * yaw
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def motor_voltage(w2, x, P, volt):
     """Block 6: steady-state motor inverse (+ optional ESC speed loop), limiter [0, V_max]."""
     kk = P[P_K]
@@ -275,7 +276,7 @@ def motor_voltage(w2, x, P, volt):
         volt[j] = min(max(v, 0.0), P[P_VMAX])
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def _integrate(c, j, err, dt, limit, u_cmd, u_ach):
     """Anti-windup: clamp ∫e to ±limit and freeze it while saturation opposes the error."""
     excess = u_cmd - u_ach
@@ -284,7 +285,7 @@ def _integrate(c, j, err, dt, limit, u_cmd, u_ach):
     c[j] = min(max(c[j] + err * dt, -limit), limit)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def control(x, c, mode, ref, wp, dt, P, G, u, volt, aux, w2, u_ach):
     """Blocks 2, 4, 5, 6: outer loop → desired attitude → Eq. 10 → splitter → voltages.
 
@@ -425,7 +426,7 @@ def control(x, c, mode, ref, wp, dt, P, G, u, volt, aux, w2, u_ach):
     aux[3] = c[4]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def wind_force(i, t, P, wind, fw):
     """Vehicle ``i``'s wind velocity at ``t`` turned into the drag force f_d ⊙ v_w [N] (E)."""
     nk = wind.amp.shape[2]
@@ -438,7 +439,7 @@ def wind_force(i, t, P, wind, fw):
         fw[a] = P[P_FD + a] * v
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def run_vehicle(i, fleet, cmd, wind, log, P, G, step0, n_steps, dt):
     """Advance vehicle ``i`` up to ``n_steps`` steps from ``step0`` (stops on any exit status).
 
@@ -523,28 +524,28 @@ def run_vehicle(i, fleet, cmd, wind, log, P, G, step0, n_steps, dt):
                     fleet.status[i] = REACHED
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def run_batch(fleet, cmd, wind, log, P, G, step0, n_steps, dt):
     """Serial driver over the batch axis (arguments as :func:`run_vehicle`)."""
     for i in range(fleet.x.shape[0]):
         run_vehicle(i, fleet, cmd, wind, log, P, G, step0, n_steps, dt)
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
+@njit(parallel=True, error_model="numpy")
 def run_batch_parallel(fleet, cmd, wind, log, P, G, step0, n_steps, dt):
     """Threaded driver: the same per-vehicle code, vehicles spread over cores (no coupling)."""
     for i in prange(fleet.x.shape[0]):
         run_vehicle(i, fleet, cmd, wind, log, P, G, step0, n_steps, dt)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def deriv_batch(X, V, FW, P, OUT):
     """Batched :func:`deriv` (rows of X, V, FW)."""
     for i in range(X.shape[0]):
         deriv(X[i], V[i], FW[i], P, OUT[i])
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def rk4_batch(X, V, FW, dt, P, OUT):
     """Batched :func:`rk4`."""
     k1 = np.empty(NX)
@@ -556,7 +557,7 @@ def rk4_batch(X, V, FW, dt, P, OUT):
         rk4(X[i], V[i], FW[i], dt, P, OUT[i], k1, k2, k3, k4, xt)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def split_batch(U, P, W2, UACH):
     """Batched :func:`split`."""
     for i in range(U.shape[0]):
