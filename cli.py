@@ -682,6 +682,7 @@ def main(argv: list[str] | None = None) -> None:
         sys.exit(143)
     finally:
         term.exit_at_once_on_signal()  # the command's cleanup is done; shutdown is not
+        term.skip_final_collection()
     sys.exit(code if isinstance(code, int) else 0)
 
 

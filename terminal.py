@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import gc
 import json
 import logging
 import os
@@ -182,6 +183,13 @@ def exit_at_once_on_signal() -> None:
 
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, now)
+
+
+def skip_final_collection() -> None:
+    """Move every live object to the collector's permanent generation (``gc.freeze``) once a
+    command has ended: the interpreter's shutdown then does not traverse them all once more
+    (the numba, scipy and OpenCV modules a flight loads make that a third of a second)."""
+    gc.freeze()
 
 
 def failure(exc: BaseException, field_name: Callable[[str], str], debug: bool) -> tuple[str, int]:

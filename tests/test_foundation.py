@@ -22,6 +22,19 @@ def test_cli_import_does_not_load_heavy_libraries():
     assert out.stdout.strip() == ""
 
 
+def test_command_end_freezes_the_heap_so_shutdown_does_not_collect_it():
+    # After a command the interpreter's last collections would traverse every object the
+    # command's libraries made; gc.freeze() moves them out of the collector's reach.
+    code = (
+        "import atexit, gc, quadavoid.cli as cli; "
+        "atexit.register(lambda: print('frozen', gc.get_freeze_count() > 0)); "
+        "cli.main(['--version'])"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split()[-2:] == ["frozen", "True"]
+
+
 def test_help_lists_commands_and_exits_zero():
     out = subprocess.run(
         [sys.executable, "-m", "quadavoid.cli", "--help"],
