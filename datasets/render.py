@@ -20,6 +20,7 @@ import cv2
 import numpy as np
 
 from quadavoid import checks
+from quadavoid.cache import cached_arrays, code_fingerprint
 from quadavoid.calib import Camera
 from quadavoid.datasets.world import World
 from quadavoid.errors import OptionsError
@@ -88,16 +89,10 @@ class Renderer:
         self.camera = camera or world.camera
         cam = self.camera
         if cam.has_distortion:
-            # Where every distorted pixel's ray lands on the ideal image plane of the same K.
-            v, u = np.mgrid[0 : cam.height, 0 : cam.width].astype(np.float64)
-            ideal = cam.undistort_pixels(np.column_stack([u.ravel(), v.ravel()]))
-            lo = np.floor(ideal.min(axis=0)) - 1
-            hi = np.ceil(ideal.max(axis=0)) + 1
-            self._offset = -lo  # shift of the canvas origin
-            self._canvas = (int(hi[0] - lo[0]) + 1, int(hi[1] - lo[1]) + 1)
-            maps = (ideal + self._offset).astype(np.float32)
-            self._map_x = maps[:, 0].reshape(cam.height, cam.width)
-            self._map_y = maps[:, 1].reshape(cam.height, cam.width)
+            m = _canvas_maps(cam)
+            self._offset = m["offset"]  # shift of the canvas origin
+            self._canvas = (int(m["canvas"][0]), int(m["canvas"][1]))
+            self._map_x, self._map_y = m["map_x"], m["map_y"]
         else:
             self._offset = np.zeros(2)
             self._canvas = (cam.width, cam.height)
@@ -211,6 +206,41 @@ class Renderer:
         return self._noise_scaled[1]
 
 
+def _canvas_maps(cam: Camera) -> dict[str, np.ndarray]:
+    """The ideal canvas of a distorted camera: ``map_x``, ``map_y`` (H, W) float32, where every
+    distorted pixel's ray lands on the canvas; ``offset`` (2,), the canvas origin's shift;
+    ``canvas`` (2,), its (width, height). Kept in the on-disk cache (a quarter of a second to
+    compute for 640×480), keyed on the camera and this code."""
+
+    def compute() -> dict[str, np.ndarray]:
+        # Where every distorted pixel's ray lands on the ideal image plane of the same K.
+        v, u = np.mgrid[0 : cam.height, 0 : cam.width].astype(np.float64)
+        ideal = cam.undistort_pixels(np.column_stack([u.ravel(), v.ravel()]))
+        lo = np.floor(ideal.min(axis=0)) - 1
+        hi = np.ceil(ideal.max(axis=0)) + 1
+        maps = (ideal - lo).astype(np.float32)
+        return {
+            "map_x": maps[:, 0].reshape(cam.height, cam.width),
+            "map_y": maps[:, 1].reshape(cam.height, cam.width),
+            "offset": -lo,
+            "canvas": np.array([int(hi[0] - lo[0]) + 1, int(hi[1] - lo[1]) + 1]),
+        }
+
+    key = {
+        "K": cam.K.tolist(),
+        "dist": np.asarray(cam.dist, dtype=np.float64).tolist(),
+        "size": [cam.width, cam.height],
+        "code": _MAPS_CODE,
+    }
+    m = cached_arrays("canvas-maps", key, compute)
+    shape = (cam.height, cam.width)
+    if any(m.get(k) is None or m[k].shape != shape for k in ("map_x", "map_y")) or any(
+        m.get(k) is None or m[k].shape != (2,) for k in ("offset", "canvas")
+    ):
+        m = compute()  # a foreign file under the key
+    return m
+
+
 @dataclass(frozen=True, eq=False)
 class _Face:
     """What drawing one quad needs, in world coordinates, computed once per renderer."""
@@ -272,3 +302,6 @@ def points_from_depth(
     pts_cam = np.column_stack([rays, np.ones(len(rays))]) * z
     T = np.asarray(T_world_from_cam, dtype=np.float64)
     return pts_cam @ T[:3, :3].T + T[:3, 3]
+
+
+_MAPS_CODE = code_fingerprint(_canvas_maps, Camera.undistort_pixels, Camera.normalized_from_pixels)

@@ -13,6 +13,7 @@ centre, radius and height (a prism of ``sides`` faces).
 
 from __future__ import annotations
 
+import json
 import os
 import tomllib
 from dataclasses import dataclass, field
@@ -23,6 +24,7 @@ from typing import Any, Protocol
 import cv2
 import numpy as np
 
+from quadavoid.cache import cached_arrays, code_fingerprint
 from quadavoid.calib import Camera
 from quadavoid.datasets.scene import DatasetError
 
@@ -271,12 +273,40 @@ def procedural_texture(width: int, height: int, rng: np.random.Generator) -> np.
     return canvas
 
 
+_TEXTURE_CODE = code_fingerprint(procedural_texture)
+
+
 def _texture_for(u: np.ndarray, v: np.ndarray, rng: np.random.Generator | None) -> np.ndarray:
     if rng is None:  # a world that is never rendered (points/oracle vision): flat grey
         return np.full((8, 8), 128, np.uint8)
     lu, lv = float(np.linalg.norm(u)), float(np.linalg.norm(v))
     ppm = min(TEXTURE_PX_PER_M, MAX_TEXTURE_PX / max(lu, lv))
-    return procedural_texture(max(8, round(lu * ppm)), max(8, round(lv * ppm)), rng)
+    return cached_texture(max(8, round(lu * ppm)), max(8, round(lv * ppm)), rng)
+
+
+def cached_texture(width: int, height: int, rng: np.random.Generator) -> np.ndarray:
+    """:func:`procedural_texture` through the on-disk cache (:mod:`quadavoid.cache`): the same
+    texture, and ``rng`` left in the same state, as computing it (a texture is a pure function
+    of its size and the generator's state)."""
+    before = rng.bit_generator.state
+
+    def compute() -> dict[str, np.ndarray]:
+        texture = procedural_texture(width, height, rng)
+        return {"texture": texture, "rng_after": np.array(json.dumps(rng.bit_generator.state))}
+
+    key = {"width": width, "height": height, "rng": before, "code": _TEXTURE_CODE}
+    arrays = cached_arrays("texture", key, compute)
+    texture = arrays.get("texture")
+    try:
+        after = json.loads(str(arrays["rng_after"]))
+        ok = texture is not None and texture.shape == (height, width) and texture.dtype == np.uint8
+    except (KeyError, ValueError):
+        ok = False
+    if not ok:  # a foreign file under the key: compute from the state we were given
+        rng.bit_generator.state = before
+        return procedural_texture(width, height, rng)
+    rng.bit_generator.state = after
+    return texture
 
 
 # ------------------------------------------------------------------------------------------
