@@ -27,6 +27,7 @@ from quadavoid.errors import OptionsError
 from quadavoid.frames import invert_pose
 
 NEAR_M = 0.05  # near clipping plane: faces closer than 5 cm to the lens are cut
+_BAND_ROWS = 64  # a face's texture is warped in bands of this many canvas rows
 
 
 @dataclass(frozen=True)
@@ -144,30 +145,39 @@ class Renderer:
             if abs(c) < 1e-12:
                 continue  # seen edge-on
             bw, bh = x1 - x0, y1 - y0
-            # Texture pixel (a, b) -> world origin + (a+½)/w·u + (b+½)/h·v -> canvas pixel.
-            A = np.column_stack([R @ f.u_px, R @ f.v_px, R @ f.first_px + t])
-            shift = np.array([[1.0, 0, -x0], [0, 1.0, -y0], [0, 0, 1.0]])
-            tex = cv2.warpPerspective(
-                f.texture,
-                shift @ K @ A,
-                (bw, bh),
-                flags=cv2.INTER_LINEAR,
-                borderMode=cv2.BORDER_REPLICATE,
-            )
-            mask = np.zeros((bh, bw), np.uint8)
+            # Where the face wins the depth test: inside its polygon and nearer than what is
+            # drawn (255 there, 0 elsewhere).
+            win = np.zeros((bh, bw), np.uint8)
             pts = np.round((uv - [x0, y0]) * 16).astype(np.int32)  # 4 bits of sub-pixel precision
-            cv2.fillConvexPoly(mask, pts, 1, lineType=cv2.LINE_8, shift=4)
+            cv2.fillConvexPoly(win, pts, 255, lineType=cv2.LINE_8, shift=4)
             g = self._K_inv_T @ n / c  # 1/z = g·[u, v, 1]
             cols = np.arange(x0, x1, dtype=np.float32) * np.float32(g[0])
             rows = np.arange(y0, y1, dtype=np.float32) * np.float32(g[1]) + np.float32(g[2])
             iz = rows[:, None] + cols[None, :]
             region = inv_depth[y0:y1, x0:x1]
-            win = iz > region
-            win &= mask.view(bool)
-            np.copyto(region, iz, where=win)
-            np.copyto(image[y0:y1, x0:x1], tex, where=win)
+            cv2.bitwise_and(win, cv2.compare(iz, region, cv2.CMP_GT), dst=win)
+            # Texture pixel (a, b) -> world origin + (a+½)/w·u + (b+½)/h·v -> canvas pixel,
+            # warped band by band over the box of the pixels the face wins in the band only
+            # (a face seen at a slant fills a fraction of its box; an occluded one, none).
+            KA = K @ np.column_stack([R @ f.u_px, R @ f.v_px, R @ f.first_px + t])
+            for b0 in range(0, bh, _BAND_ROWS):
+                band = win[b0 : b0 + _BAND_ROWS]
+                bx, by, ww, wh = cv2.boundingRect(band)
+                if ww == 0:
+                    continue
+                ox, oy = x0 + bx, y0 + b0 + by
+                shift = np.array([[1.0, 0, -ox], [0, 1.0, -oy], [0, 0, 1.0]])
+                tex = cv2.warpPerspective(
+                    f.texture,
+                    shift @ KA,
+                    (ww, wh),
+                    flags=cv2.INTER_LINEAR,
+                    borderMode=cv2.BORDER_REPLICATE,
+                )
+                cv2.copyTo(tex, band[by : by + wh, bx : bx + ww], image[oy : oy + wh, ox : ox + ww])
+            cv2.copyTo(iz, win, region)
             if obstacle is not None:
-                np.copyto(obstacle[y0:y1, x0:x1], np.int16(f.obstacle), where=win)
+                np.copyto(obstacle[y0:y1, x0:x1], np.int16(f.obstacle), where=win > 0)
 
         depth = None
         canvas_inv_depth = None if options.depth else inv_depth

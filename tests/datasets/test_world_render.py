@@ -121,6 +121,23 @@ def test_render_is_deterministic_for_a_seed(demo):
     np.testing.assert_array_equal(a, b)
 
 
+def test_banded_texture_warp_equals_one_warp_of_each_face(demo, monkeypatch):
+    # The reference: each face's texture warped over its whole box in one call (one band).
+    from quadavoid.datasets import render as render_module
+
+    r = Renderer(demo)
+    poses = path_poses(demo)
+    options = RenderOptions(noise_sigma=0.0)
+    banded = [r.render(T, options) for T in poses[::8]]
+    monkeypatch.setattr(render_module, "_BAND_ROWS", 10**6)
+    for T, got in zip(poses[::8], banded, strict=True):
+        whole = r.render(T, options)
+        np.testing.assert_array_equal(got.image, whole.image)
+        np.testing.assert_array_equal(got.depth, whole.depth)
+        np.testing.assert_array_equal(got.obstacle, whole.obstacle)
+        assert (got.image > 0).mean() > 0.9  # the corridor fills the view
+
+
 def test_scene_file_errors(tmp_path):
     with pytest.raises(DatasetError, match="unknown scene 'nowhere'; built-in scenes: demo"):
         load_world("nowhere")
