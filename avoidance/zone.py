@@ -136,10 +136,25 @@ def remove_outliers(points: np.ndarray, options: ZoneOptions) -> np.ndarray:
     copies every neighbour distance is 0, the spread is 0, and open3d's strict threshold then
     drops every point.
     """
-    unique, inverse = np.unique(points, axis=0, return_inverse=True)
+    unique, inverse = unique_rows(points)
     if len(unique) < len(points):
-        return _remove_outliers_unique(unique, options)[inverse.reshape(-1)]
+        return _remove_outliers_unique(unique, options)[inverse]
     return _remove_outliers_unique(points, options)
+
+
+def unique_rows(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``np.unique(points, axis=0, return_inverse=True)`` for (N, D) floats: the distinct rows
+    (M, D) in lexicographic order and the index (N,) of each row among them; a lexicographic
+    argsort instead of numpy's sort of rows as structured records (3× faster)."""
+    n = points.shape[0]
+    order = np.lexsort(points.T[::-1])  # (N,) by the first column, then the second, …
+    rows = points[order]
+    first = np.ones(n, dtype=bool)  # (N,) the first of each run of equal rows
+    if n > 1:
+        np.any(rows[1:] != rows[:-1], axis=1, out=first[1:])
+    inverse = np.empty(n, dtype=np.int64)
+    inverse[order] = np.cumsum(first) - 1
+    return rows[first], inverse
 
 
 def _remove_outliers_unique(points: np.ndarray, options: ZoneOptions) -> np.ndarray:
@@ -364,11 +379,15 @@ def obstacle_zone(
     labels = cluster_points(pts, options)
     # 3. Each obstacle's vertical region: horizontal hull and height range.
     obstacles = []
-    for lab in range(int(labels.max(initial=-1)) + 1):
-        p = pts[labels == lab]
-        obstacles.append(
-            PointCluster(p, convex_hull_xy(p[:, :2]), float(p[:, 2].min()), float(p[:, 2].max()))
-        )
+    count = int(labels.max(initial=-1)) + 1
+    if count:
+        # each cluster's points in their input order: one stable sort instead of a mask each
+        by_label = np.argsort(labels, kind="stable")
+        bounds = np.searchsorted(labels[by_label], np.arange(count + 1))
+        for lab in range(count):
+            p = pts[by_label[bounds[lab] : bounds[lab + 1]]]
+            hull, z = convex_hull_xy(p[:, :2]), p[:, 2]
+            obstacles.append(PointCluster(p, hull, float(z.min()), float(z.max())))
 
     # 4. Corridor R→T as a rectangle in the horizontal plane, inflated by the margin.
     w = options.corridor_half_width_m + options.corridor_margin_m

@@ -376,3 +376,18 @@ def test_convex_hull_matches_qhull_and_turns_counter_clockwise(seed):
     line = np.c_[np.linspace(0, 3, 7), np.linspace(1, 4, 7)]
     np.testing.assert_array_equal(convex_hull_xy(line), [[0, 1], [3, 4]])
     np.testing.assert_array_equal(convex_hull_xy(np.ones((4, 2))), [[1, 1]])
+
+
+@pytest.mark.parametrize("n", [0, 1, 2, 50, 400])
+def test_unique_rows_is_numpys_unique_along_rows(n):
+    from quadavoid.avoidance.zone import unique_rows
+
+    rng = np.random.default_rng(n)
+    pts = rng.integers(-3, 3, (n, 3)).astype(np.float64) * 0.5  # many exact duplicates
+    pts[: n // 2, 2] += rng.normal(0.0, 1.0, n // 2)  # and rows equal in their first columns
+    pts = np.vstack([pts, pts[: n // 3]])
+    expected, expected_inverse = np.unique(pts, axis=0, return_inverse=True)
+    got, inverse = unique_rows(pts)
+    np.testing.assert_array_equal(got, expected)
+    np.testing.assert_array_equal(inverse, expected_inverse.reshape(-1))
+    np.testing.assert_array_equal(got[inverse], pts)
