@@ -156,3 +156,23 @@ def test_fly_bad_input_writes_nothing(flown, tmp_path):
         "inside an obstacle",
     )
     assert not new.exists()
+
+
+@pytest.mark.slow
+def test_fly_with_rendered_vision_loads_no_library_it_does_not_use(tmp_path):
+    # The flight's start-up is part of its real-time factor: open3d, pycolmap, rerun and
+    # matplotlib (reconstruction, recording, figures) stay unloaded unless asked for.
+    import subprocess
+    import sys
+
+    heavy = ("open3d", "pycolmap", "rerun", "matplotlib", "skfuzzy", "sklearn", "pandas")
+    code = (
+        "import atexit, sys; from quadavoid.cli import main; "
+        f"atexit.register(lambda: print('loaded', [m for m in {heavy!r} if m in sys.modules])); "
+        f"main(['fly', '--scene', 'demo', '--vision', 'render', '--timeout', '3', "
+        f"'--out', {str(tmp_path / 'run')!r}, '--json'])"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert done.stdout.strip().splitlines()[-1] == "loaded []", done.stderr
+    report = json.loads(done.stdout[: done.stdout.rindex("loaded")])
+    assert report["status"] == "timeout" and report["vision_frames"] > 0  # it flew and looked
