@@ -20,12 +20,14 @@ import cv2
 import numpy as np
 
 from quadavoid import checks
+from quadavoid.cache import cached_arrays, code_fingerprint
 from quadavoid.calib import Camera
 from quadavoid.datasets.world import World
 from quadavoid.errors import OptionsError
 from quadavoid.frames import invert_pose
 
 NEAR_M = 0.05  # near clipping plane: faces closer than 5 cm to the lens are cut
+_BAND_ROWS = 64  # a face's texture is warped in bands of this many canvas rows
 
 
 @dataclass(frozen=True)
@@ -88,16 +90,10 @@ class Renderer:
         self.camera = camera or world.camera
         cam = self.camera
         if cam.has_distortion:
-            # Where every distorted pixel's ray lands on the ideal image plane of the same K.
-            v, u = np.mgrid[0 : cam.height, 0 : cam.width].astype(np.float64)
-            ideal = cam.undistort_pixels(np.column_stack([u.ravel(), v.ravel()]))
-            lo = np.floor(ideal.min(axis=0)) - 1
-            hi = np.ceil(ideal.max(axis=0)) + 1
-            self._offset = -lo  # shift of the canvas origin
-            self._canvas = (int(hi[0] - lo[0]) + 1, int(hi[1] - lo[1]) + 1)
-            maps = (ideal + self._offset).astype(np.float32)
-            self._map_x = maps[:, 0].reshape(cam.height, cam.width)
-            self._map_y = maps[:, 1].reshape(cam.height, cam.width)
+            m = _canvas_maps(cam)
+            self._offset = m["offset"]  # shift of the canvas origin
+            self._canvas = (int(m["canvas"][0]), int(m["canvas"][1]))
+            self._map_x, self._map_y = m["map_x"], m["map_y"]
         else:
             self._offset = np.zeros(2)
             self._canvas = (cam.width, cam.height)
@@ -149,30 +145,39 @@ class Renderer:
             if abs(c) < 1e-12:
                 continue  # seen edge-on
             bw, bh = x1 - x0, y1 - y0
-            # Texture pixel (a, b) -> world origin + (a+½)/w·u + (b+½)/h·v -> canvas pixel.
-            A = np.column_stack([R @ f.u_px, R @ f.v_px, R @ f.first_px + t])
-            shift = np.array([[1.0, 0, -x0], [0, 1.0, -y0], [0, 0, 1.0]])
-            tex = cv2.warpPerspective(
-                f.texture,
-                shift @ K @ A,
-                (bw, bh),
-                flags=cv2.INTER_LINEAR,
-                borderMode=cv2.BORDER_REPLICATE,
-            )
-            mask = np.zeros((bh, bw), np.uint8)
+            # Where the face wins the depth test: inside its polygon and nearer than what is
+            # drawn (255 there, 0 elsewhere).
+            win = np.zeros((bh, bw), np.uint8)
             pts = np.round((uv - [x0, y0]) * 16).astype(np.int32)  # 4 bits of sub-pixel precision
-            cv2.fillConvexPoly(mask, pts, 1, lineType=cv2.LINE_8, shift=4)
+            cv2.fillConvexPoly(win, pts, 255, lineType=cv2.LINE_8, shift=4)
             g = self._K_inv_T @ n / c  # 1/z = g·[u, v, 1]
             cols = np.arange(x0, x1, dtype=np.float32) * np.float32(g[0])
             rows = np.arange(y0, y1, dtype=np.float32) * np.float32(g[1]) + np.float32(g[2])
             iz = rows[:, None] + cols[None, :]
             region = inv_depth[y0:y1, x0:x1]
-            win = iz > region
-            win &= mask.view(bool)
-            np.copyto(region, iz, where=win)
-            np.copyto(image[y0:y1, x0:x1], tex, where=win)
+            cv2.bitwise_and(win, cv2.compare(iz, region, cv2.CMP_GT), dst=win)
+            # Texture pixel (a, b) -> world origin + (a+½)/w·u + (b+½)/h·v -> canvas pixel,
+            # warped band by band over the box of the pixels the face wins in the band only
+            # (a face seen at a slant fills a fraction of its box; an occluded one, none).
+            KA = K @ np.column_stack([R @ f.u_px, R @ f.v_px, R @ f.first_px + t])
+            for b0 in range(0, bh, _BAND_ROWS):
+                band = win[b0 : b0 + _BAND_ROWS]
+                bx, by, ww, wh = cv2.boundingRect(band)
+                if ww == 0:
+                    continue
+                ox, oy = x0 + bx, y0 + b0 + by
+                shift = np.array([[1.0, 0, -ox], [0, 1.0, -oy], [0, 0, 1.0]])
+                tex = cv2.warpPerspective(
+                    f.texture,
+                    shift @ KA,
+                    (ww, wh),
+                    flags=cv2.INTER_LINEAR,
+                    borderMode=cv2.BORDER_REPLICATE,
+                )
+                cv2.copyTo(tex, band[by : by + wh, bx : bx + ww], image[oy : oy + wh, ox : ox + ww])
+            cv2.copyTo(iz, win, region)
             if obstacle is not None:
-                np.copyto(obstacle[y0:y1, x0:x1], np.int16(f.obstacle), where=win)
+                np.copyto(obstacle[y0:y1, x0:x1], np.int16(f.obstacle), where=win > 0)
 
         depth = None
         canvas_inv_depth = None if options.depth else inv_depth
@@ -209,6 +214,41 @@ class Renderer:
         if self._noise_scaled is None or self._noise_scaled[0] != sigma:
             self._noise_scaled = (sigma, self._noise * np.float32(sigma))
         return self._noise_scaled[1]
+
+
+def _canvas_maps(cam: Camera) -> dict[str, np.ndarray]:
+    """The ideal canvas of a distorted camera: ``map_x``, ``map_y`` (H, W) float32, where every
+    distorted pixel's ray lands on the canvas; ``offset`` (2,), the canvas origin's shift;
+    ``canvas`` (2,), its (width, height). Kept in the on-disk cache (a quarter of a second to
+    compute for 640×480), keyed on the camera and this code."""
+
+    def compute() -> dict[str, np.ndarray]:
+        # Where every distorted pixel's ray lands on the ideal image plane of the same K.
+        v, u = np.mgrid[0 : cam.height, 0 : cam.width].astype(np.float64)
+        ideal = cam.undistort_pixels(np.column_stack([u.ravel(), v.ravel()]))
+        lo = np.floor(ideal.min(axis=0)) - 1
+        hi = np.ceil(ideal.max(axis=0)) + 1
+        maps = (ideal - lo).astype(np.float32)
+        return {
+            "map_x": maps[:, 0].reshape(cam.height, cam.width),
+            "map_y": maps[:, 1].reshape(cam.height, cam.width),
+            "offset": -lo,
+            "canvas": np.array([int(hi[0] - lo[0]) + 1, int(hi[1] - lo[1]) + 1]),
+        }
+
+    key = {
+        "K": cam.K.tolist(),
+        "dist": np.asarray(cam.dist, dtype=np.float64).tolist(),
+        "size": [cam.width, cam.height],
+        "code": _MAPS_CODE,
+    }
+    m = cached_arrays("canvas-maps", key, compute)
+    shape = (cam.height, cam.width)
+    if any(m.get(k) is None or m[k].shape != shape for k in ("map_x", "map_y")) or any(
+        m.get(k) is None or m[k].shape != (2,) for k in ("offset", "canvas")
+    ):
+        m = compute()  # a foreign file under the key
+    return m
 
 
 @dataclass(frozen=True, eq=False)
@@ -272,3 +312,6 @@ def points_from_depth(
     pts_cam = np.column_stack([rays, np.ones(len(rays))]) * z
     T = np.asarray(T_world_from_cam, dtype=np.float64)
     return pts_cam @ T[:3, :3].T + T[:3, 3]
+
+
+_MAPS_CODE = code_fingerprint(_canvas_maps, Camera.undistort_pixels, Camera.normalized_from_pixels)
