@@ -1033,6 +1033,24 @@ MUTANTS: tuple[Mutant, ...] = (
         ),
         RECON,
     ),
+    Mutant(
+        "ray_angle_not_turned",
+        "the observed ray angle: camera 2's ray compared in its own frame (R not applied)",
+        (
+            (
+                "recon/pose.py",
+                "b2 = np.c_[x2, np.ones(len(x2))] @ Kinv.T @ R  # camera 2's rays",
+                "b2 = np.c_[x2, np.ones(len(x2))] @ Kinv.T  # camera 2's rays",
+            ),
+        ),
+        RECON,
+    ),
+    Mutant(
+        "points_vision_angle_at_point_only",
+        "points vision: the ray angle taken at Eq. 4's point only, not as observed",
+        (("sim/vision.py", "ray_angles(cam.K, R21, x1, x2),", "np.inf,"),),
+        ("tests/sim/test_loop.py", "tests/sim"),
+    ),
 )
 
 
