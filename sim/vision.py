@@ -285,7 +285,7 @@ class PointsVision:
         M2 = projection_from_KRt(cam.K, T21[:3, :3], T21[:3, 3])
         X1 = triangulate_linear(M1, M2, x1, x2)  # Eq. 4, camera-1 frame
         z2 = X1 @ T21[2, :3] + T21[2, 3]
-        # Ray angle at the point: below min_angle its depth says nothing (see RenderVision).
+        # Ray angle, as observed and at the point: below min_angle its depth says nothing.
         R21 = T21[:3, :3]
         angle = np.minimum(
             triangulation_angles(R21, T21[:3, 3], X1),
