@@ -251,9 +251,12 @@ def read_params(folder: str | os.PathLike[str]) -> CampaignParams:
         stored = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, json.JSONDecodeError) as exc:
         raise ResumeError(f"cannot read {path}: {exc}") from exc
-    if not isinstance(stored, dict) or stored.get("format") != _FORMAT:
-        got = stored.get("format") if isinstance(stored, dict) else None
-        raise ResumeError(f"{path} has format {got!r}, not {_FORMAT}")
+    if not isinstance(stored, dict):
+        kind = {list: "array", str: "string", bool: "boolean", int: "number", float: "number"}
+        shown = kind.get(type(stored), "null")
+        raise ResumeError(f"{path} holds a JSON {shown}, not a campaign's parameters (an object)")
+    if stored.get("format") != _FORMAT:
+        raise ResumeError(f"{path} has format {stored.get('format')!r}, not {_FORMAT}")
     return CampaignParams.from_dict(stored)
 
 

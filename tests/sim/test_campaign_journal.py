@@ -13,7 +13,14 @@ from quadavoid.sim.campaign import (
     run_campaign_folder,
 )
 from quadavoid.sim.executors import ExecutorOptions
-from quadavoid.sim.journal import FLIGHTS_FILE, FlightJournal, ResumeError, staging_dir
+from quadavoid.sim.journal import (
+    FLIGHTS_FILE,
+    PARAMS_FILE,
+    FlightJournal,
+    ResumeError,
+    read_params,
+    staging_dir,
+)
 
 
 def _row(scene, controller="fuzzy"):
@@ -216,3 +223,14 @@ def test_resume_takes_the_settings_the_campaign_was_started_with(tmp_path):
     (broken / "campaign.json").write_text(json.dumps(dict(stored, scenes="2")))
     with pytest.raises(ResumeError, match="scenes"):
         campaign_settings(tmp_path / "b")
+
+
+@pytest.mark.parametrize(
+    "text, says",
+    [("[1, 2]", "holds a JSON array"), ('"x"', "holds a JSON string"),
+     ("null", "holds a JSON null"), ('{"format": 7}', "has format 7")],
+)  # fmt: skip
+def test_parameters_that_are_not_a_campaigns_say_what_they_are(tmp_path, text, says):
+    (tmp_path / PARAMS_FILE).write_text(text, encoding="utf-8")
+    with pytest.raises(ResumeError, match=says):
+        read_params(tmp_path)
