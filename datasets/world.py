@@ -72,22 +72,11 @@ class Obstacle:
     def signed_distance(self, points: np.ndarray) -> np.ndarray:
         """Distance (N,) from points (N, 3) to the prism's surface: positive outside, negative
         inside (minus the depth below the nearest face)."""
-        pts = np.atleast_2d(np.asarray(points, dtype=np.float64))
-        xy = pts[:, :2]
-        a = self.footprint
-        b = np.roll(a, -1, axis=0)
-        edge = b - a  # (K, 2)
-        rel = xy[:, None, :] - a[None]  # (N, K, 2)
-        s = np.clip(np.sum(rel * edge, -1) / np.sum(edge * edge, -1), 0.0, 1.0)
-        closest = a[None] + s[..., None] * edge[None]
-        d_edge = np.linalg.norm(xy[:, None, :] - closest, axis=-1).min(axis=1)
-        cross = edge[None, :, 0] * rel[..., 1] - edge[None, :, 1] * rel[..., 0]
-        inside_xy = np.all(cross >= 0, axis=1)  # counter-clockwise footprint: left of every edge
-        below, above = self.z_min - pts[:, 2], pts[:, 2] - self.z_max
-        dz_out = np.maximum(np.maximum(below, above), 0.0)
-        outside = np.hypot(np.where(inside_xy, 0.0, d_edge), dz_out)
-        depth = np.minimum(d_edge, np.minimum(-below, -above))  # inside: nearest face
-        return np.where(inside_xy & (dz_out == 0), -depth, outside)
+        from quadavoid.datasets._prism import prism_signed_distance
+
+        pts = np.ascontiguousarray(np.atleast_2d(np.asarray(points, dtype=np.float64)))
+        foot = np.ascontiguousarray(self.footprint, dtype=np.float64)
+        return prism_signed_distance(pts, foot, float(self.z_min), float(self.z_max))
 
     def to_dict(self) -> dict[str, Any]:
         return {

@@ -116,32 +116,16 @@ def segment_hits_prism(
     and roof); the last ``shrink`` metres of each segment are left out so that a point on the
     prism's own surface does not occlude itself.
     """
-    d = ends - start  # (M, 3)
-    length = np.linalg.norm(d, axis=1)
-    s_max = np.clip(1.0 - shrink / np.maximum(length, 1e-12), 0.0, 1.0)
-    enter = np.zeros(len(ends))
-    leave = s_max.copy()
-    foot = ob.footprint
-    planes = []
-    for k in range(len(foot)):
-        a, b = foot[k], foot[(k + 1) % len(foot)]
-        e = b - a
-        n = np.array([e[1], -e[0], 0.0])
-        planes.append((n, float(n[:2] @ a)))  # inside: n·x ≤ c
-    planes.append((np.array([0.0, 0.0, 1.0]), ob.z_max))
-    planes.append((np.array([0.0, 0.0, -1.0]), -ob.z_min))
-    for n, c in planes:
-        num = c - n @ start  # (scalar) > 0 when the start is inside this half-space
-        den = d @ n  # (M,)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            s = num / den
-        entering = den < 0
-        leaving = den > 0
-        parallel_out = (den == 0) & (num < 0)
-        enter = np.where(entering, np.maximum(enter, s), enter)
-        leave = np.where(leaving, np.minimum(leave, s), leave)
-        leave = np.where(parallel_out, -1.0, leave)
-    return enter < leave
+    from quadavoid.datasets._prism import segments_through_prism
+
+    return segments_through_prism(
+        np.ascontiguousarray(start, dtype=np.float64),
+        np.ascontiguousarray(ends, dtype=np.float64).reshape(-1, 3),
+        np.ascontiguousarray(ob.footprint, dtype=np.float64),
+        float(ob.z_min),
+        float(ob.z_max),
+        float(shrink),
+    )
 
 
 def in_view(
