@@ -278,20 +278,13 @@ def _corridor_frame(
 
 def _polygons_overlap(p: np.ndarray, q: np.ndarray) -> bool:
     """Separating-axis test for two convex polygons (or segments/points) given as (K, 2)."""
-    axes = []
-    for poly in (p, q):
-        k = poly.shape[0]
-        if k >= 2:
-            edges = np.roll(poly, -1, axis=0) - poly
-            axes.append(np.stack([-edges[:, 1], edges[:, 0]], axis=1))
-    axes.append(np.eye(2))
-    for axis in np.concatenate(axes):
-        if not axis.any():
-            continue
-        pp, qq = p @ axis, q @ axis
-        if pp.max() < qq.min() or qq.max() < pp.min():
-            return False
-    return True
+    from quadavoid.avoidance._geometry import polygons_overlap
+
+    return bool(
+        polygons_overlap(
+            np.ascontiguousarray(p, dtype=np.float64), np.ascontiguousarray(q, dtype=np.float64)
+        )
+    )
 
 
 def signed_theta(position: np.ndarray, b: np.ndarray, target: np.ndarray) -> float:
