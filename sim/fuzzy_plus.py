@@ -71,6 +71,8 @@ SWITCHES = (
     "economy",
     "path_check",
 )  # all on by default
+# path_check flies its candidate headings this many at a time, nearest first.
+_PATH_BATCH = 8
 
 
 @dataclass(frozen=True)
@@ -337,9 +339,17 @@ class FuzzyPlusController:
         # A heading about 180° away has no short way round (the vehicle may turn either way).
         turn = np.abs(wrap_angle(candidates - heading))
         candidates = candidates[turn < math.pi - math.radians(o.path_step_deg) / 2]
-        clear = self._path_clearance(tree, position, heading, candidates)
-        ok = np.flatnonzero(clear >= need)
-        return float(candidates[ok[0] if len(ok) else int(np.argmax(clear))])
+        # Nearest first, a few at a time: the first that keeps the clearance is the answer, so
+        # the farther ones need not be flown (each command's path is its own: the same answer
+        # as checking them all at once).
+        clear = np.full(len(candidates), -np.inf)
+        for lo in range(0, len(candidates), _PATH_BATCH):
+            batch = slice(lo, lo + _PATH_BATCH)
+            clear[batch] = self._path_clearance(tree, position, heading, candidates[batch])
+            ok = np.flatnonzero(clear[batch] >= need)
+            if len(ok):
+                return float(candidates[lo + ok[0]])
+        return float(candidates[int(np.argmax(clear))])
 
     def decide(self, t: float, state: np.ndarray, points: np.ndarray):
         decision = self._decide(t, state, points)
