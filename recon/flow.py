@@ -54,6 +54,11 @@ class TrackerOptions:
     # error, SIFT's blobs 2.0 % (their centres are flat, where Lucas–Kanade is least certain).
     detector: str = "shi_tomasi"
     quality: float = 0.01  # shi_tomasi: corners above this fraction of the strongest one
+    # shi_tomasi: detect in a grid of (columns, rows) cells, each up to its share of
+    # max_tracks and with its own quality threshold, so that every part of the image keeps
+    # tracks (a thin pole in front of a textured wall otherwise gets none: the strongest
+    # corners of the whole image are elsewhere). (1, 1): the whole image at once.
+    grid: tuple[int, int] = (1, 1)
     sift: FeatureOptions = field(default_factory=lambda: FeatureOptions(first_octave=0))
 
     def __post_init__(self) -> None:
@@ -68,6 +73,14 @@ class TrackerOptions:
         checks.non_negative(self, "min_distance_px")
         checks.one_of(self, "detector", DETECTORS)
         checks.in_range(self, "quality", 0.0, 1.0, low_open=True, high_open=True)
+        if not (
+            isinstance(self.grid, tuple)
+            and len(self.grid) == 2
+            and all(isinstance(g, int) and not isinstance(g, bool) and g >= 1 for g in self.grid)
+        ):
+            raise OptionsError(
+                "grid", f"must be (columns, rows), whole numbers ≥ 1, got {self.grid!r}"
+            )
         if not isinstance(self.sift, FeatureOptions):
             raise OptionsError("sift", f"must be FeatureOptions, got {type(self.sift).__name__}")
 
@@ -202,13 +215,15 @@ class KLTTracker:
         o = self.options
         self._since_detect = 0
         room = o.max_tracks - len(ids)
-        if room <= 0:
+        if room <= 0 and o.grid == (1, 1):  # a grid fills its empty cells all the same
             return ids, pts
         mask = np.full(gray.shape, 255, np.uint8)
         r = max(round(o.min_distance_px), 1)
         for x, y in np.round(pts).astype(int):
             cv2.circle(mask, (int(x), int(y)), r, 0, -1)
-        if o.detector == "shi_tomasi":
+        if o.detector == "shi_tomasi" and o.grid != (1, 1):
+            new = _corners_in_grid(gray, mask, pts, o)
+        elif o.detector == "shi_tomasi":
             c = cv2.goodFeaturesToTrack(
                 gray, room, o.quality, max(o.min_distance_px, 1.0), mask=mask, blockSize=5
             )
@@ -223,6 +238,36 @@ class KLTTracker:
         new_ids = np.arange(self._next_id, self._next_id + len(new), dtype=np.int64)
         self._next_id += len(new)
         return np.r_[ids, new_ids], np.vstack([pts, new.astype(np.float32)])
+
+
+def _corners_in_grid(
+    gray: np.ndarray, mask: np.ndarray, live: np.ndarray, o: TrackerOptions
+) -> np.ndarray:
+    """Shi–Tomasi corners (N, 2) cell by cell of ``o.grid``: each cell gets up to its share of
+    ``max_tracks`` less the live tracks (``live``, (L, 2)) already in it, with the quality
+    threshold relative to its own strongest corner."""
+    h, w = gray.shape[:2]
+    cols, rows = o.grid
+    xs = np.linspace(0, w, cols + 1).round().astype(int)
+    ys = np.linspace(0, h, rows + 1).round().astype(int)
+    share = max(1, -(-o.max_tracks // (cols * rows)))
+    cx = np.clip(np.searchsorted(xs, live[:, 0], side="right") - 1, 0, cols - 1)
+    cy = np.clip(np.searchsorted(ys, live[:, 1], side="right") - 1, 0, rows - 1)
+    taken = np.bincount(cy * cols + cx, minlength=cols * rows) if len(live) else None
+    found = []
+    for j in range(rows):
+        for i in range(cols):
+            room = share - (0 if taken is None else int(taken[j * cols + i]))
+            y0, y1, x0, x1 = ys[j], ys[j + 1], xs[i], xs[i + 1]
+            if room <= 0 or y1 - y0 < 8 or x1 - x0 < 8:
+                continue
+            c = cv2.goodFeaturesToTrack(
+                gray[y0:y1, x0:x1], room, o.quality, max(o.min_distance_px, 1.0),
+                mask=mask[y0:y1, x0:x1], blockSize=5,
+            )  # fmt: skip
+            if c is not None:
+                found.append(c.reshape(-1, 2).astype(np.float64) + np.array([x0, y0]))
+    return np.vstack(found) if found else np.zeros((0, 2))
 
 
 def _spread(points: np.ndarray, min_distance: float) -> np.ndarray:

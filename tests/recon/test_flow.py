@@ -126,3 +126,39 @@ def test_bad_tracker_options(field, value):
     with pytest.raises(OptionsError) as exc:
         TrackerOptions(**{field: value})
     assert exc.value.field == field
+
+
+def _half_textured(rng):
+    """A 480×640 image: strong checkered texture on the left half, faint noise on the right."""
+    img = np.full((480, 640), 128, np.uint8)
+    checks = ((np.indices((480, 320)) // 8).sum(axis=0) % 2) * 160 + 40
+    img[:, :320] = checks.astype(np.uint8)
+    img[:, 320:] = np.clip(128 + rng.normal(0, 6, (480, 320)), 0, 255).astype(np.uint8)
+    return img
+
+
+def test_grid_detection_keeps_tracks_where_the_image_is_faint():
+    img = _half_textured(np.random.default_rng(0))
+    whole = KLTTracker(TrackerOptions(max_tracks=400)).step(img).pixels
+    grid = KLTTracker(TrackerOptions(max_tracks=400, grid=(4, 3))).step(img).pixels
+    # The whole image's strongest corners are all in the checkers; each cell has its own.
+    assert np.mean(whole[:, 0] >= 320) < 0.05
+    assert np.mean(grid[:, 0] >= 320) > 0.3
+    cells = np.floor(grid[:, 0] / 160) + 4 * np.floor(grid[:, 1] / 160)
+    assert np.bincount(cells.astype(int), minlength=12).max() <= 34  # ⌈400 / 12⌉ a cell
+
+
+def test_grid_detection_fills_only_cells_below_their_share():
+    img = _half_textured(np.random.default_rng(1))
+    tracker = KLTTracker(TrackerOptions(max_tracks=120, grid=(2, 1), redetect_every=1))
+    first = tracker.step(img)
+    assert np.sum(first.pixels[:, 0] < 320) <= 60 and np.sum(first.pixels[:, 0] >= 320) <= 60
+    again = tracker.step(img)  # the same image: the tracks survive, each cell tops up only
+    assert again.detected and len(again) >= len(first)
+    assert np.sum(again.pixels[:, 0] < 320) <= 60 and np.sum(again.pixels[:, 0] >= 320) <= 60
+
+
+def test_grid_must_be_two_whole_numbers():
+    for bad in ((0, 3), (2,), (2.0, 3), [4, 3], (True, 2)):
+        with pytest.raises(OptionsError, match="grid"):
+            TrackerOptions(grid=bad)
