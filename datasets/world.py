@@ -240,7 +240,12 @@ def procedural_texture(width: int, height: int, rng: np.random.Generator) -> np.
     while cell >= 2.0:
         gw, gh = max(2, int(np.ceil(width / cell)) + 1), max(2, int(np.ceil(height / cell)) + 1)
         grid = rng.random((gh, gw), dtype=np.float32)
-        img += amp * cv2.resize(grid, (width, height), interpolation=cv2.INTER_CUBIC)
+        # The same cell size along both axes, cropped to the face: a narrow face (a pole's
+        # facet) is a strip of an isotropic texture, not a few samples stretched across it
+        # (which drew streaks along its length, with no corner to track).
+        lattice = (max(width, round(cell * (gw - 1))), max(height, round(cell * (gh - 1))))
+        noise = cv2.resize(grid, lattice, interpolation=cv2.INTER_CUBIC)
+        img += amp * noise[:height, :width]
         total += amp
         amp *= 0.6
         cell /= 2.0
