@@ -240,10 +240,15 @@ def procedural_texture(width: int, height: int, rng: np.random.Generator) -> np.
     while cell >= 2.0:
         gw, gh = max(2, int(np.ceil(width / cell)) + 1), max(2, int(np.ceil(height / cell)) + 1)
         grid = rng.random((gh, gw), dtype=np.float32)
-        # The same cell size along both axes, cropped to the face: a narrow face (a pole's
-        # facet) is a strip of an isotropic texture, not a few samples stretched across it
-        # (which drew streaks along its length, with no corner to track).
-        lattice = (max(width, round(cell * (gw - 1))), max(height, round(cell * (gh - 1))))
+        # Along a side shorter than half a cell, the two samples span a whole cell and are
+        # cropped to the face: a narrow face (a pole's facet, 10 px by 271) is a strip of the
+        # same noise as a wide one, not two samples squeezed across it (which drew streaks
+        # along its length, with no corner to track). Longer sides are as before (a squeeze
+        # of less than 2x is within the octaves' own spread; wall and box textures unchanged).
+        lattice = (
+            width if width >= cell / 2 else round(cell),
+            height if height >= cell / 2 else round(cell),
+        )
         noise = cv2.resize(grid, lattice, interpolation=cv2.INTER_CUBIC)
         img += amp * noise[:height, :width]
         total += amp
