@@ -215,13 +215,14 @@ class KLTTracker:
         o = self.options
         self._since_detect = 0
         room = o.max_tracks - len(ids)
-        if room <= 0 and o.grid == (1, 1):  # a grid fills its empty cells all the same
+        gridded = o.detector == "shi_tomasi" and o.grid != (1, 1)
+        if room <= 0 and not gridded:  # a grid tops up its emptier cells all the same
             return ids, pts
         mask = np.full(gray.shape, 255, np.uint8)
         r = max(round(o.min_distance_px), 1)
         for x, y in np.round(pts).astype(int):
             cv2.circle(mask, (int(x), int(y)), r, 0, -1)
-        if o.detector == "shi_tomasi" and o.grid != (1, 1):
+        if gridded:
             new = _corners_in_grid(gray, mask, pts, o)
         elif o.detector == "shi_tomasi":
             c = cv2.goodFeaturesToTrack(
