@@ -57,8 +57,13 @@ class TrackerOptions:
     # shi_tomasi: detect in a grid of (columns, rows) cells, each up to its share of
     # max_tracks and with its own quality threshold, so that every part of the image keeps
     # tracks (a thin pole in front of a textured wall otherwise gets none: the strongest
-    # corners of the whole image are elsewhere). (1, 1): the whole image at once.
-    grid: tuple[int, int] = (1, 1)
+    # corners of the whole image are elsewhere). (1, 1): the whole image at once. Measured
+    # with fuzzy-plus on the first 100 rendered default scenes (seed 0): 16 x 12 cells (40 x
+    # 40 px at 640 x 480, about four tracks each) reach the goal in 98, the whole image in 96
+    # (its collisions in scenes 29 and 52 were a box face and a pole left without tracks by
+    # the walls' corners); clearance p5 0.64 m against 0.32 m; the demo's median depth error
+    # 1.47 % against 1.53 %.
+    grid: tuple[int, int] = (16, 12)
     sift: FeatureOptions = field(default_factory=lambda: FeatureOptions(first_octave=0))
 
     def __post_init__(self) -> None:

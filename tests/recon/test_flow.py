@@ -139,7 +139,7 @@ def _half_textured(rng):
 
 def test_grid_detection_keeps_tracks_where_the_image_is_faint():
     img = _half_textured(np.random.default_rng(0))
-    whole = KLTTracker(TrackerOptions(max_tracks=400)).step(img).pixels
+    whole = KLTTracker(TrackerOptions(max_tracks=400, grid=(1, 1))).step(img).pixels
     grid = KLTTracker(TrackerOptions(max_tracks=400, grid=(4, 3))).step(img).pixels
     # The whole image's strongest corners are all in the checkers; each cell has its own.
     assert np.mean(whole[:, 0] >= 320) < 0.05

@@ -80,8 +80,11 @@ def test_demo_with_rendered_vision_meets_the_bars(correspondences):
     # only; a failed frame is retried on the next.
     looked = [r for r in lf.log if r.frame is not None]
     paired = [r for r in looked if r.reason != "no keyframe far enough back"]
-    k_est = [k for k, r in enumerate(paired) if r.frame.ok and r.frame.estimated]
-    assert np.diff(k_est).max() <= render.clear_geometry_every
+    # Geometry attempts (a failed one included: it ran the geometry and was refused).
+    k_try = [k for k, r in enumerate(paired) if r.frame.estimated]
+    assert np.diff(k_try).max() <= render.clear_geometry_every
+    assert all(paired[k + 1].frame.estimated for k in k_try[:-1] if not paired[k].frame.ok)
+    k_est = [k for k in k_try if paired[k].frame.ok]
     near_seen = 0
     for k in k_est[:-1]:
         f = paired[k].frame
