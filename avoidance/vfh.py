@@ -65,6 +65,13 @@ class VfhOptions:
     mu_current: float = 2.0  # μ2
     mu_previous: float = 2.0  # μ3
     vertical_margin_m: float = 1.0  # points beyond altitude ± this are ignored [m]
+    # The final approach (the loop's, not the paper's): VFH+ steers at cruise and has no rule
+    # for stopping at the goal; within this of the goal, with the straight line to it clear
+    # of the points by r_r+s, the vehicle flies to the goal as the other controllers do when
+    # nothing is in the way. Without it, a wall always in the active window kept the
+    # histogram blocked and the vehicle circled the goal at its turn radius until the time
+    # limit (every flight of 223 walls scenes). 0: never.
+    approach_m: float = 6.0
 
     def __post_init__(self) -> None:
         from quadavoid.errors import OptionsError
@@ -77,7 +84,7 @@ class VfhOptions:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise OptionsError(f"vfh.{name}", f"must be finite and > 0, got {v}")
-        for name in ("safety_m", "tau_low", "mu_goal", "mu_current", "mu_previous"):
+        for name in ("safety_m", "tau_low", "mu_goal", "mu_current", "mu_previous", "approach_m"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise OptionsError(f"vfh.{name}", f"must be finite and ≥ 0, got {v}")

@@ -180,10 +180,39 @@ class PotentialOptions:
 
     influence_m: float = 6.0  # ρ₀, the range of the repulsion [m]
     repulsion: float = 10.0  # gain of the repulsion
+    # The final approach, as VfhOptions.approach_m: within this of the goal, with the straight
+    # line to it clear of the points by clearance_m (0.3 m vehicle + 0.5 m), fly to the goal
+    # (the field's cruise has no stopping rule). 0: never.
+    approach_m: float = 6.0
+    clearance_m: float = 0.8
+    vertical_margin_m: float = 1.0  # approach: points beyond altitude ± this do not block it
 
     def __post_init__(self) -> None:
         _check("potential", "influence_m", self.influence_m, positive=True)
         _check("potential", "repulsion", self.repulsion, positive=False)
+        _check("potential", "approach_m", self.approach_m, positive=False)
+        _check("potential", "clearance_m", self.clearance_m, positive=False)
+        _check("potential", "vertical_margin_m", self.vertical_margin_m, positive=True)
+
+
+def clear_approach(
+    points: np.ndarray, position: np.ndarray, goal: np.ndarray, reach_m: float,
+    clearance_m: float, band_m: float,
+) -> bool:  # fmt: skip
+    """True when the goal is within ``reach_m`` (horizontally) and no point within ``band_m``
+    of the altitude lies closer than ``clearance_m`` to the straight segment to it."""
+    p, g = np.asarray(position, dtype=np.float64), np.asarray(goal, dtype=np.float64)
+    seg = g[:2] - p[:2]
+    length = float(np.hypot(*seg))
+    if length > reach_m:
+        return False
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    pts = pts[np.abs(pts[:, 2] - p[2]) <= band_m, :2] - p[:2]
+    if len(pts) == 0:
+        return True
+    along = np.clip(pts @ seg / max(length**2, 1e-12), 0.0, 1.0)
+    gap = np.hypot(*(pts - along[:, None] * seg).T)
+    return bool(gap.min() >= clearance_m)
 
 
 def potential_heading(
@@ -224,7 +253,10 @@ class PotentialController:
 
     def decide(self, t: float, state: np.ndarray, points: np.ndarray) -> Decision:
         o = self.options
-        heading = potential_heading(points, state[0:3], self.goal, o.influence_m, o.repulsion)
+        p = state[0:3]
+        if clear_approach(points, p, self.goal, o.approach_m, o.clearance_m, o.vertical_margin_m):
+            return Decision(FLY_TO_TARGET, None)
+        heading = potential_heading(points, p, self.goal, o.influence_m, o.repulsion)
         return Decision(FLY_TO_TARGET if heading is None else "repel", heading)
 
 
@@ -253,7 +285,10 @@ class VfhController:
         except AvoidanceError as exc:
             raise SimulationError(f"VFH+ failed at t={t:.2f} s: {exc}") from exc
         self.binary, self.sector = step.binary, step.sector
-        if not step.blocked:
+        o = self.options
+        if not step.blocked or clear_approach(
+            points, state[0:3], self.goal, o.approach_m, o.r_rs, o.vertical_margin_m
+        ):
             return Decision(FLY_TO_TARGET, None)
         return Decision("steer", step.direction)
 

@@ -36,3 +36,13 @@ def test_on_a_dense_scene_only_fuzzy_plus_gets_through():
     for other in ("fuzzy", "vfh", "potential"):
         flight = fly_task(scene, other, "points")
         assert flight["collision"] and not flight["success"], (other, flight["status"])
+
+
+@pytest.mark.slow
+def test_vfh_reaches_the_goal_between_walls():
+    """Walls scene 3 (seed 0): VFH+ flies clear of the boxes and walls to the goal; before the
+    final approach it circled the goal at its turn radius, a wall always in its window, until
+    the 90 s limit."""
+    flight = fly_task(scene_drawer(0, "walls")(3), "vfh", "points")
+    assert flight["success"] and not flight["collision"], flight["status"]
+    assert flight["path_ratio"] < 1.1

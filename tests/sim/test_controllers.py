@@ -120,3 +120,41 @@ def test_fuzzy_zone_looks_along_the_optical_axis_not_the_yaw(nose_deg, kept):
     assert (len(obstacles) == 1) is kept
     if kept:
         np.testing.assert_allclose(np.sort(obstacles[0].hull_xy[:, 0])[[0, -1]], [-4.0, -2.0])
+
+
+def test_clear_approach_measures_the_segment_to_the_goal():
+    from quadavoid.sim.controllers import clear_approach
+
+    p, g = np.array([0.0, 0.0, 3.0]), np.array([4.0, 0.0, 3.0])
+    pts = np.array([[2.0, 0.7, 3.0]])  # 0.7 m beside the middle of the segment
+    assert not clear_approach(pts, p, g, 6.0, 0.8, 1.0)
+    assert clear_approach(pts, p, g, 6.0, 0.6, 1.0)
+    # Beyond the goal the distance is to the goal itself, not to the line through it.
+    assert clear_approach(np.array([[5.0, 0.0, 3.0]]), p, g, 6.0, 0.8, 1.0)
+    assert not clear_approach(np.array([[4.5, 0.0, 3.0]]), p, g, 6.0, 0.8, 1.0)
+    # Out of the altitude band a point does not block; the goal must be within reach.
+    assert clear_approach(np.array([[2.0, 0.0, 1.5]]), p, g, 6.0, 0.8, 1.0)
+    assert not clear_approach(np.zeros((0, 3)), p, g, 3.9, 0.8, 1.0)
+    assert clear_approach(np.zeros((0, 3)), p, g, 4.1, 0.8, 1.0)
+
+
+@pytest.mark.parametrize("name", ["vfh", "potential"])
+def test_baselines_hand_over_to_the_goal_beside_a_wall(name):
+    """A wall 2 m beside the line keeps VFH+'s histogram blocked and the field repelling
+    everywhere along it; within reach of the goal with the line to it clear, both fly to the
+    goal (they cruise and cannot stop at it otherwise)."""
+    from quadavoid.avoidance.vfh import VfhOptions
+    from quadavoid.sim.controllers import ControllerOptions, PotentialOptions
+
+    xs = np.arange(-6.0, 30.0, 0.2)
+    wall = np.column_stack([xs, np.full_like(xs, 2.0), np.full_like(xs, 3.0)])
+    near = np.zeros(16)
+    near[0:3], near[8] = [16.0, 0.0, 3.0], yaw_from_heading(0.0)
+    far = near.copy()
+    far[0] = 6.0
+    goal = np.array([20.0, 0.0, 3.0])
+    assert make_controller(name, goal).decide(0.0, near, wall).name == "fly_to_target"
+    assert make_controller(name, goal).decide(0.0, far, wall).name != "fly_to_target"
+    off = ControllerOptions(vfh=VfhOptions(approach_m=0.0),
+                            potential=PotentialOptions(approach_m=0.0))  # fmt: skip
+    assert make_controller(name, goal, off).decide(0.0, near, wall).name != "fly_to_target"
