@@ -243,7 +243,9 @@ def potential_heading(
 
 
 class PotentialController:
-    """The potential-field baseline: cruise along the sum of attraction and repulsion."""
+    """The potential-field baseline: cruise along the sum of attraction and repulsion; fly to
+    the goal when no point is within the influence range, or within ``approach_m`` of the
+    goal with the line to it clear (:func:`clear_approach`)."""
 
     looks = True
 
@@ -265,7 +267,9 @@ class VfhController:
 
     The binary histogram's previous frame (the τ_low/τ_high hysteresis) and the previously
     chosen sector (the μ3 term) are the controller's state. With nothing blocked in the binary
-    histogram it flies to the goal; otherwise it cruises along the chosen direction.
+    histogram, or within ``approach_m`` of the goal with the line to it clear by r_r+s
+    (:func:`clear_approach`), it flies to the goal; otherwise it cruises along the chosen
+    direction.
     """
 
     looks = True
