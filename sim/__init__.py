@@ -41,6 +41,7 @@ from quadavoid.sim.simulate import (
     ExitStatus,
     HeadingSource,
     SimResult,
+    Steer,
     hover_state,
     simulate,
 )
@@ -65,6 +66,7 @@ __all__ = [
     "SimOptions",
     "SimResult",
     "SimulationError",
+    "Steer",
     "Wind",
     "derivative",
     "fly_scenario",

@@ -63,6 +63,8 @@ class Decision:
     zone: Zone | None = None  # the obstacle zone the decision rests on (fuzzy only)
     time_s: dict[str, float] = field(default_factory=dict)  # wall time per stage, when timed
     cpu_s: dict[str, float] = field(default_factory=dict)  # process CPU time per stage
+    # The speed to fly the heading at [m/s], when slower than the cruise; None: cruise.
+    speed: float | None = None
 
 
 class Controller(Protocol):

@@ -42,10 +42,24 @@ each one buys (all off is the paper's controller with its side hysteresis, ``fuz
   This covers what the zone of the nearest obstacle cannot see: a late switch of side that
   needs a turn wider than the space left, the next obstacle on the way out of a turn, a point
   the vehicle has already passed and would turn back into.
+
+One option is off by default and is not one of the switches:
+
+* ``brake`` — with ``path_check``: when no heading's path keeps the clearance at cruise, the
+  fan is flown again at each of ``brake_speeds_mps`` in turn (slower, so the same yaw rate
+  turns tighter: radius v / ψ̇), the speed falling from the vehicle's own with the velocity
+  loop's time constant; the first speed with a heading that keeps the clearance is commanded
+  with it (:class:`~quadavoid.sim.Steer`), and when none has one, the slowest with its
+  farthest path. The next frame that finds a path at cruise speeds up again. Measured (README,
+  "Braking"): it saves the real campaign's mission 11, which at cruise took the farthest path
+  straight down a gap narrower than the vehicle, but other flights change with it and the
+  totals do not improve (real 29/30 either way; walls, 40 scenes, 5 collisions against 7) —
+  turning nearly on the spot, the kinematic path it checks is further from the flown one.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, replace
 
@@ -118,15 +132,21 @@ class FuzzyPlusOptions:
     path_step_deg: float = 5.0
     path_band_m: float = 0.8
     path_min_points: int = 3
+    # brake (off by default, see the module docstring): slow down when no heading clears at
+    # cruise; the slower speeds tried, fastest first (turn radii 1.5 m and 0.75 m at ψ̇ 0.5 rad/s),
+    # and how fast the vehicle's speed follows a new one: 1 / Gains.k_vel.
+    brake: bool = False
+    brake_speeds_mps: tuple[float, ...] = (0.75, 0.375)
+    brake_tau_s: float = 0.4
 
     def __post_init__(self) -> None:
-        for name in SWITCHES:
+        for name in (*SWITCHES, "brake"):
             if not isinstance(getattr(self, name), bool):
                 raise OptionsError(f"fuzzy_plus.{name}", "must be true or false")
         for name in (
             "corridor_half_width_m", "turn_radius_m", "slab_below_m", "slab_above_m",
             "cruise_speed_mps", "path_horizon_s", "path_step_deg", "path_band_m",
-            "path_straight_m",
+            "path_straight_m", "brake_tau_s",
         ):  # fmt: skip
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
@@ -141,6 +161,21 @@ class FuzzyPlusOptions:
         k = self.path_min_points
         if isinstance(k, bool) or not isinstance(k, int) or k < 1:
             raise OptionsError("fuzzy_plus.path_min_points", f"must be an integer ≥ 1, got {k}")
+        speeds = self.brake_speeds_mps
+        if not (
+            isinstance(speeds, tuple)
+            and all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+                for v in speeds
+            )
+            and all(0 < v < self.cruise_speed_mps for v in speeds)
+            and all(a > b for a, b in itertools.pairwise(speeds))
+        ):
+            raise OptionsError(
+                "fuzzy_plus.brake_speeds_mps",
+                f"must be a tuple of speeds in (0, cruise_speed_mps = {self.cruise_speed_mps}), "
+                f"fastest first, got {speeds!r}",
+            )
 
     def only(self, *switches: str) -> FuzzyPlusOptions:
         """These options with exactly ``switches`` on (the ablation's rows)."""
@@ -175,18 +210,26 @@ def flown_paths(
     turn_rate: float,
     horizon_s: float,
     dt: float = 0.05,
+    speed0: float | None = None,
+    tau_s: float = 0.4,
 ) -> np.ndarray:
     """(C, K, 2) the horizontal paths flown over ``horizon_s`` for each commanded heading of
     ``commands`` (C,): the heading slews from ``heading`` towards the command the short way
-    round at ``turn_rate`` [rad/s], the vehicle moving at ``speed`` along it; K = horizon / dt
-    samples, the first ``dt`` after now."""
+    round at ``turn_rate`` [rad/s], the vehicle moving at ``speed`` along it (or, from
+    ``speed0`` now, at a speed that approaches ``speed`` with time constant ``tau_s``); K =
+    horizon / dt samples, the first ``dt`` after now."""
     steps = max(1, math.ceil(horizon_s / dt))
     t = dt * np.arange(1, steps + 1)  # (K,)
     delta = np.asarray(wrap_angle(np.asarray(commands, dtype=np.float64) - heading))
     # Heading at the middle of each step (midpoint rule: exact on the straight part).
     turned = np.minimum(turn_rate * (t - dt / 2)[None, :], np.abs(delta)[:, None])
     h = heading + np.sign(delta)[:, None] * turned  # (C, K)
-    step = speed * dt * np.stack([np.cos(h), np.sin(h)], axis=-1)  # (C, K, 2)
+    if speed0 is None:
+        ds = speed * dt
+    else:  # the distance flown in each step, exactly, under the first-order speed change
+        s = speed * t + (speed0 - speed) * tau_s * (1.0 - np.exp(-t / tau_s))
+        ds = np.diff(s, prepend=0.0)[None, :, None]  # (1, K, 1)
+    step = ds * np.stack([np.cos(h), np.sin(h)], axis=-1)  # (C, K, 2)
     return np.asarray(position[:2], dtype=np.float64) + np.cumsum(step, axis=1)
 
 
@@ -295,15 +338,29 @@ class FuzzyPlusController:
     # -- the path ----------------------------------------------------------------------------
 
     def _path_clearance(
-        self, tree, position: np.ndarray, heading: float, commands: np.ndarray
-    ) -> np.ndarray:
+        self, tree, position: np.ndarray, heading: float, commands: np.ndarray,
+        brake: tuple[float, float] | None = None,
+    ) -> np.ndarray:  # fmt: skip
         """(C,) the closest the path flown for each command comes to the points (the
-        ``path_min_points``-th nearest, so a lone noisy point does not count)."""
+        ``path_min_points``-th nearest, so a lone noisy point does not count); at cruise, or
+        with ``brake`` = (speed, the vehicle's speed now), slowing to that speed."""
         o = self.options
-        v, rate, dt = o.cruise_speed_mps, o.cruise_speed_mps / o.turn_radius_m, 0.05
+        rate, dt = o.cruise_speed_mps / o.turn_radius_m, 0.05
         turn = np.abs(np.asarray(wrap_angle(np.asarray(commands) - heading)))
-        horizon = np.maximum(o.path_horizon_s, turn / rate + o.path_straight_m / v)  # (C,)
-        paths = flown_paths(position, heading, commands, v, rate, float(horizon.max()), dt)
+        if brake is None:
+            v, v0 = o.cruise_speed_mps, None
+            horizon = np.maximum(o.path_horizon_s, turn / rate + o.path_straight_m / v)  # (C,)
+        else:
+            (v, v0), tau = brake, o.brake_tau_s
+            # As far ahead as at cruise (path_horizon_s × cruise), and the straight beyond the
+            # turn, at the slower speed (plus the way flown while slowing down).
+            lag = tau * max(v0 - v, 0.0) / v
+            horizon = lag + np.maximum(
+                o.path_horizon_s * o.cruise_speed_mps / v, turn / rate + o.path_straight_m / v
+            )
+        paths = flown_paths(
+            position, heading, commands, v, rate, float(horizon.max()), dt, v0, o.brake_tau_s
+        )
         k = o.path_min_points
         dist, _ = tree.query(paths.reshape(-1, 2), k=k)
         dist = (dist if k == 1 else dist[:, -1]).reshape(paths.shape[:2])
@@ -313,12 +370,13 @@ class FuzzyPlusController:
 
     def _checked_heading(
         self, points: np.ndarray, position: np.ndarray, heading: float, desired: float,
-        side: str | None,
-    ) -> float | None:  # fmt: skip
+        side: str | None, speed_now: float,
+    ) -> tuple[float, float | None] | None:  # fmt: skip
         """``path_check``: None when the path flown for ``desired`` keeps ``clearance_m`` from
-        the points (or no nearer than the vehicle is now), else the heading flown instead: the
-        nearest to ``desired`` whose path does, ties to ``side``; when none does, the heading
-        whose path stays farthest away."""
+        the points (or no nearer than the vehicle is now), else (heading, speed) to fly instead:
+        the heading nearest to ``desired`` whose path does, ties to ``side``, at cruise (speed
+        None); with ``brake``, when none does at cruise, the same at each slower speed in turn;
+        when none does at all, the heading whose path stays farthest away at the slowest."""
         from scipy.spatial import cKDTree
 
         o = self.options
@@ -335,21 +393,28 @@ class FuzzyPlusController:
         k = np.arange(1, n + 1)
         first = 1.0 if side != "right" else -1.0  # ties go to the chosen side (left if none)
         offsets = np.radians(o.path_step_deg) * np.column_stack([first * k, -first * k]).ravel()
-        candidates = wrap_angle(desired + offsets)
+        fan = wrap_angle(desired + offsets)
         # A heading about 180° away has no short way round (the vehicle may turn either way).
-        turn = np.abs(wrap_angle(candidates - heading))
-        candidates = candidates[turn < math.pi - math.radians(o.path_step_deg) / 2]
-        # Nearest first, a few at a time: the first that keeps the clearance is the answer, so
-        # the farther ones need not be flown (each command's path is its own: the same answer
-        # as checking them all at once).
-        clear = np.full(len(candidates), -np.inf)
-        for lo in range(0, len(candidates), _PATH_BATCH):
-            batch = slice(lo, lo + _PATH_BATCH)
-            clear[batch] = self._path_clearance(tree, position, heading, candidates[batch])
-            ok = np.flatnonzero(clear[batch] >= need)
-            if len(ok):
-                return float(candidates[lo + ok[0]])
-        return float(candidates[int(np.argmax(clear))])
+        turn = np.abs(wrap_angle(fan - heading))
+        fan = fan[turn < math.pi - math.radians(o.path_step_deg) / 2]
+        # At cruise the desired heading has failed already; slower, it is tried first.
+        tries = [(None, fan)]
+        if o.brake:
+            tries += [((v, speed_now), np.r_[desired, fan]) for v in o.brake_speeds_mps]
+        for brake, candidates in tries:
+            # Nearest first, a few at a time: the first that keeps the clearance is the answer,
+            # so the farther ones need not be flown (each command's path is its own: the same
+            # answer as checking them all at once).
+            clear = np.full(len(candidates), -np.inf)
+            for lo in range(0, len(candidates), _PATH_BATCH):
+                batch = slice(lo, lo + _PATH_BATCH)
+                clear[batch] = self._path_clearance(
+                    tree, position, heading, candidates[batch], brake
+                )
+                ok = np.flatnonzero(clear[batch] >= need)
+                if len(ok):
+                    return float(candidates[lo + ok[0]]), None if brake is None else brake[0]
+        return float(candidates[int(np.argmax(clear))]), None if brake is None else brake[0]
 
     def decide(self, t: float, state: np.ndarray, points: np.ndarray):
         decision = self._decide(t, state, points)
@@ -363,12 +428,14 @@ class FuzzyPlusController:
         desired = bearing if decision.heading is None else decision.heading
         side = {"turn_left": "left", "turn_right": "right"}.get(decision.name)
         pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-        flown = self._checked_heading(pts, position, heading, desired, side)
-        if flown is None:
+        speed_now = float(np.hypot(state[3], state[4]))
+        checked = self._checked_heading(pts, position, heading, desired, side, speed_now)
+        if checked is None:
             return decision
+        flown, speed = checked
         # Named as the section 4 turns are: by the side of R→T the vehicle is sent to.
         name = "turn_left" if wrap_angle(flown - bearing) >= 0 else "turn_right"
-        return Decision(name, flown, decision.d, decision.theta, decision.zone)
+        return Decision(name, flown, decision.d, decision.theta, decision.zone, speed=speed)
 
     def _decide(self, t: float, state: np.ndarray, points: np.ndarray):
         from quadavoid.sim.controllers import FLY_TO_TARGET, Decision

@@ -83,7 +83,7 @@ NAUX = 13  # logged per step: U1..U4, V1..V4, φ_d, θ_d, ψ_d, z_ref, waypoint 
 RUNNING, REACHED, TIMEOUT, CRASHED, DIVERGED = 0, 1, 2, 3, 4
 # Command modes, one per vehicle.
 MODE_WAYPOINT = 0  # fly to the current waypoint (yaw so the camera looks at it)
-MODE_HEADING = 1  # cruise along the optical axis, yaw to ref[0] (the camera heading), hold z
+MODE_HEADING = 1  # along the optical axis at ref[1] m/s, yaw to ref[0] (camera heading), hold z
 MODE_ATTITUDE = 2  # Eq. 10 only: ref = (φ_d, θ_d, ψ_d, z_d)
 MODE_THRUST_TORQUE = 3  # ref = (U1, U2, U3, U4) through the splitter, no feedback
 MODE_VOLTAGE = 4  # ref = (V1, V2, V3, V4) straight into the limiter
@@ -104,7 +104,8 @@ class Commands(NamedTuple):
 
     waypoints: np.ndarray  # (W, 3) float64, shared by the batch, flown in order
     mode: np.ndarray  # (B,) int64 MODE_* per vehicle
-    ref: np.ndarray  # (B, 4) float64 the open modes' reference; ref[0] = heading in MODE_HEADING
+    # (B, 4) float64 the open modes' reference; in MODE_HEADING (heading [rad], speed [m/s], 0, 0)
+    ref: np.ndarray
 
 
 class WindField(NamedTuple):
@@ -333,10 +334,12 @@ def control(x, c, mode, ref, wp, dt, P, G, u, volt, aux, w2, u_ach):
         if mode == MODE_HEADING:
             # ref[0] is the camera (optical-axis) heading; the vehicle cruises along the optical
             # axis, which the camera mount of Eq. 6 turns away from the body x arm.
+            # ref[1] is the speed along it, held to [0, cruise] (a controller may brake).
             c[5] = yaw_from_heading(ref[0])
             heading = heading_from_yaw(psi)
-            vdx = G[G_CRUISE] * math.cos(heading)
-            vdy = G[G_CRUISE] * math.sin(heading)
+            v_cmd = min(max(ref[1], 0.0), G[G_CRUISE])
+            vdx = v_cmd * math.cos(heading)
+            vdy = v_cmd * math.sin(heading)
         else:
             ex = wp[0] - x[0]
             ey = wp[1] - x[1]

@@ -32,6 +32,7 @@ from quadavoid.sim.controllers import (
 )
 from quadavoid.sim.params import Gains, SimOptions, SimulationError
 from quadavoid.sim.scenario import FlightResult, fly_scenario, mission_scenario
+from quadavoid.sim.simulate import Steer
 from quadavoid.sim.vision import (
     RenderVisionOptions,
     VisionFrame,
@@ -134,6 +135,12 @@ class LoopLog:
                          for r in self.records])  # fmt: skip
 
     @property
+    def speed_cmd(self) -> np.ndarray:
+        """(F,) the commanded speed [m/s] where the controller braked; NaN where it cruised."""
+        return np.array([math.nan if r.decision.speed is None else r.decision.speed
+                         for r in self.records])  # fmt: skip
+
+    @property
     def d(self) -> np.ndarray:
         return np.array([r.decision.d for r in self.records])
 
@@ -199,6 +206,8 @@ class LoopFlight:
                 "path_ratio": base["path_length_m"] / self.straight_line_m,
                 "vision_frames": len(self.log),
                 "vision_failures": self.log.failures,
+                # frames whose decision slowed the vehicle below the cruise speed
+                "braked_frames": int(np.isfinite(self.log.speed_cmd).sum()),
                 "obstacles": [o.name for o in self.world.obstacles],
             }
         )
@@ -278,14 +287,14 @@ class _Pilot:
         self.keep_frames = keep_frames
         self.progress = progress
         self.next_frame = 0.0
-        self.heading: float | None = None
+        self.command: float | Steer | None = None  # the last decision's, held between frames
         self.records: list[FrameRecord] = []
 
-    def __call__(self, t: float, state: np.ndarray) -> float | None:
+    def __call__(self, t: float, state: np.ndarray) -> float | Steer | None:
         if not self.records and state[2] < self.takeoff_z:
             return None  # still climbing to A: the mission's OA stage
         if t + 1e-9 < self.next_frame:
-            return self.heading
+            return self.command
         self.next_frame = t + self.period
         times: dict[str, float] = {}
         cpu: dict[str, float] = {}
@@ -310,10 +319,13 @@ class _Pilot:
         cpu.update(lap.cpu)
         kept = frame if self.keep_frames else None
         self.records.append(FrameRecord(t, ok, reason, points, decision, kept, times, cpu))
-        self.heading = decision.heading
+        if decision.heading is None or decision.speed is None:
+            self.command = decision.heading
+        else:
+            self.command = Steer(decision.heading, decision.speed)
         if self.progress is not None:
             self.progress("flying", min(int(t), int(self.timeout_s)), int(self.timeout_s))
-        return self.heading
+        return self.command
 
 
 def check_mission(world: World, radius_m: float) -> None:

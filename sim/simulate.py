@@ -10,6 +10,7 @@ import enum
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -42,9 +43,20 @@ MODES = {
     "thrust_torque": K.MODE_THRUST_TORQUE,
     "voltage": K.MODE_VOLTAGE,
 }
+
+
+class Steer(NamedTuple):
+    """A heading source's answer with a speed: fly along ``heading`` [rad] at ``speed`` [m/s]
+    (held to [0, Gains.cruise_speed]); either may be one per vehicle."""
+
+    heading: float | np.ndarray
+    speed: float | np.ndarray
+
+
 # A heading source is asked once per camera frame: (t, state (16,) or (B, 16)) → the camera
-# (optical-axis) heading in the earth frame [rad], one per vehicle, or None to fly to the waypoint.
-HeadingSource = Callable[[float, np.ndarray], "float | np.ndarray | None"]
+# (optical-axis) heading in the earth frame [rad], one per vehicle, flown at the cruise speed; or
+# a Steer (heading and speed); or None to fly to the waypoint.
+HeadingSource = Callable[[float, np.ndarray], "float | np.ndarray | Steer | None"]
 
 
 class ExitStatus(enum.IntEnum):
@@ -136,7 +148,9 @@ def simulate(
     ``(W, 3)`` shared by the batch, flown in order in ``"waypoint"``/``"heading"`` mode (defaults
     to hovering at the start of vehicle 0). ``ref``: ``(4,)`` or ``(B, 4)`` for the open modes:
     ``"attitude"`` (φ_d, θ_d, ψ_d, z_d), ``"thrust_torque"`` (U1..U4), ``"voltage"`` (V1..V4).
-    ``heading_source``: see :data:`HeadingSource`; asked every ``options.decision_period``.
+    In ``"heading"`` mode ``ref`` is (heading, speed, 0, 0); without ``ref`` the vehicle cruises
+    along heading 0. ``heading_source``: see :data:`HeadingSource`; asked every
+    ``options.decision_period``.
     ``parallel`` spreads vehicles over cores (same per-vehicle code, so the same numbers).
     Every input is checked before anything runs; bad input raises :class:`SimulationError`.
     """
@@ -174,6 +188,8 @@ def simulate(
         if mode in ("attitude", "thrust_torque", "voltage"):
             raise SimulationError(f"mode {mode!r} needs ref")
         ref = np.zeros(4)
+        if mode == "heading":
+            ref[1] = gains.cruise_speed
     REF = _batched(ref, 4, "ref", batch)
     duration = options.timeout if duration is None else duration
     if not (math.isfinite(duration) and duration > 0):
@@ -215,11 +231,20 @@ def simulate(
             if heading is None:
                 cmd.mode[:] = K.MODE_WAYPOINT
             else:
+                speed = gains.cruise_speed
+                if isinstance(heading, Steer):
+                    heading, speed = heading
                 h = np.broadcast_to(np.asarray(heading, dtype=float), (batch,))
+                v = np.broadcast_to(np.asarray(speed, dtype=float), (batch,))
                 if not np.all(np.isfinite(h)):
                     raise SimulationError(f"heading_source returned a non-finite heading {heading}")
+                if not np.all(np.isfinite(v) & (v >= 0)):
+                    raise SimulationError(
+                        f"heading_source returned a speed that is not finite and ≥ 0: {speed}"
+                    )
                 cmd.mode[:] = K.MODE_HEADING
                 REF[:, 0] = h
+                REF[:, 1] = v
                 avoiding = True
         if le > 0:
             row0 = -(-step0 // le)

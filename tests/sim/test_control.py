@@ -122,6 +122,38 @@ def test_heading_source_steers_and_stages_are_logged():
     assert np.max(np.abs(track - math.pi / 2)) < math.radians(5)
 
 
+@pytest.mark.parametrize("speed", [0.375, 0.75, 1.5, 3.0])
+def test_a_steer_flies_its_speed_along_its_heading(speed):
+    # From 6 s on the source says fly north at `speed` (held to the 1.5 m/s cruise); late in
+    # that, the horizontal speed and the track are the commanded ones.
+    def steer(t, state):
+        return sim.Steer(math.radians(90.0), speed) if t >= 6.0 else None
+
+    r = sim.simulate(
+        sim.hover_state((0.0, 0.0, 2.0)), duration=14.0, waypoints=[[50.0, 0.0, 2.0]],
+        heading_source=steer,
+    )  # fmt: skip
+    late = r.t > 12.0
+    v = np.hypot(r.state[late, 3], r.state[late, 4])
+    assert v == pytest.approx(min(speed, sim.Gains().cruise_speed), abs=0.02)
+    track = np.arctan2(r.state[late, 4], r.state[late, 3])
+    assert np.max(np.abs(track - math.pi / 2)) < math.radians(2)
+
+
+def test_heading_mode_cruises_without_a_speed_and_flies_ref_1_with_one():
+    hover, far = sim.hover_state((0.0, 0.0, 2.0)), [[100.0, 0.0, 2.0]]  # not reached in 8 s
+    cruise = sim.simulate(hover, mode="heading", waypoints=far, duration=8.0)
+    slow = sim.simulate(hover, mode="heading", waypoints=far, ref=(0, 0.5, 0, 0), duration=8.0)
+    for r, v in ((cruise, sim.Gains().cruise_speed), (slow, 0.5)):
+        assert r.state[-1, 3] == pytest.approx(v, abs=0.02)  # along heading 0: +x
+
+
+@pytest.mark.parametrize("speed", [-0.1, math.nan, math.inf])
+def test_a_bad_speed_from_the_source_is_an_error(speed):
+    with pytest.raises(sim.SimulationError, match="speed"):
+        sim.fly_scenario("empty", heading_source=lambda t, s: sim.Steer(0.0, speed))
+
+
 def test_constant_wind_and_gusts_still_arrive():
     for wind in (sim.Wind.constant((3.0, 0.0, 0.0)), sim.Wind.gusts(sigma=2.0, seed=1)):
         f = sim.fly_scenario("empty", wind=wind)

@@ -4,6 +4,7 @@ controller (``fuzzy``) decision for decision."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -203,3 +204,85 @@ def test_top_keeps_the_road_out_of_a_car_in_the_way():
     )
     turn = sign * math.degrees(d.heading)
     assert sign * tangent - 1e-6 <= turn <= sign * tangent + 15.0 + 1e-6
+
+
+def test_flown_paths_slow_down_with_the_velocity_loops_time_constant():
+    # Straight ahead from 1.5 m/s towards 0.375 m/s with τ = 0.4 s: the distance flown by t is
+    # v t + (v0 − v) τ (1 − e^(−t/τ)) (the integral of v + (v0 − v) e^(−t/τ)).
+    v0, v, tau = 1.5, 0.375, 0.4
+    paths = flown_paths(np.zeros(3), 0.0, np.array([0.0]), v, 0.5, 3.0, 0.05, v0, tau)
+    t = 0.05 * np.arange(1, paths.shape[1] + 1)
+    expected = v * t + (v0 - v) * tau * (1.0 - np.exp(-t / tau))
+    assert np.allclose(paths[0, :, 0], expected, atol=1e-12)
+    assert np.allclose(paths[0, :, 1], 0.0)
+    # Without speed0 the speed is constant, as before.
+    flat = flown_paths(np.zeros(3), 0.0, np.array([0.0]), v, 0.5, 3.0, 0.05)
+    assert np.allclose(flat[0, :, 0], v * t, atol=1e-12)
+
+
+def _braked_clearance(points, command_deg, v, v0=0.0, tau=0.4, rate=0.5, horizon=12.0):
+    """As :func:`_independent_clearance` from heading 0 at the origin, the speed going from
+    ``v0`` to ``v`` as v + (v0 − v) e^(−t/τ), the heading slewing at ``rate``."""
+    x = y = h = 0.0
+    c, dt = math.radians(command_deg), 1e-3
+    best = math.inf
+    for i in range(int(horizon / dt)):
+        e = (c - h + math.pi) % (2 * math.pi) - math.pi
+        h += math.copysign(min(rate * dt, abs(e)), e)
+        s = v + (v0 - v) * math.exp(-(i + 0.5) * dt / tau)
+        x, y = x + s * dt * math.cos(h), y + s * dt * math.sin(h)
+        best = min(best, float(np.hypot(points[:, 0] - x, points[:, 1] - y).min()))
+    return best
+
+
+# A dead end: a wall 3.5 m ahead across the way and one 1.5 m to the right along it. At cruise
+# (turn radius 3 m) every heading's path comes within 0.8 m of a wall: a left turn reaches
+# x = 3 m, 0.5 m from the front wall. At 0.75 m/s the same yaw rate turns on 1.5 m.
+DEAD_END = np.vstack([box(3.5, 3.7, -10.0, 10.0, 0.0, 5.0, h=0.2),
+                      box(-6.0, 3.5, -1.7, -1.5, 0.0, 5.0, h=0.2)])  # fmt: skip
+
+
+def test_brake_slows_down_when_no_heading_clears_at_cruise():
+    flat = DEAD_END[np.abs(DEAD_END[:, 2] - 3.0) <= 0.8]
+    cruising = FuzzyPlusController(GOAL, FULL.only("path_check")).decide(0.0, state(), DEAD_END)
+    assert cruising.speed is None  # without brake: the farthest path, at cruise
+    assert _independent_clearance(flat, 0, math.degrees(cruising.heading), horizon=8.0) < 0.8
+    braking = replace(FULL.only("path_check"), brake=True)
+    d = FuzzyPlusController(GOAL, braking).decide(0.0, state(), DEAD_END)
+    assert d.speed == FULL.brake_speeds_mps[0]
+    turn = wrap_angle(d.heading)
+    assert turn > 0  # round to the left, away from the side wall
+    # Checked as far as the controller looks: the turn and 3 m beyond, and at least the 4.5 m
+    # it looks ahead at cruise (3 s × 1.5 m/s), here from a standstill (the state's speed 0).
+    horizon = max(3.0 * 1.5 / d.speed, turn / 0.5 + 3.0 / d.speed)
+    assert _braked_clearance(flat, math.degrees(d.heading), d.speed, horizon=horizon) >= 0.8 - 0.02
+    # The same heading at cruise would not clear: the slower, tighter turn is what does.
+    assert _independent_clearance(flat, 0, math.degrees(d.heading), horizon=horizon) < 0.8
+
+
+def test_brake_is_not_used_where_a_heading_clears_at_cruise():
+    # The same walls 8 m ahead: a left turn at cruise keeps 0.8 m, so the speed stays.
+    far = DEAD_END + np.array([4.5, 0.0, 0.0])
+    d = FuzzyPlusController(GOAL, replace(FULL, brake=True)).decide(0.0, state(), far)
+    assert d.heading is not None and d.speed is None
+
+
+def test_brake_is_off_by_default_and_not_a_switch():
+    assert not FULL.brake
+    assert FuzzyPlusController(GOAL, FULL).decide(0.0, state(), DEAD_END).speed is None
+    with pytest.raises(OptionsError, match="unknown switch"):
+        FULL.only("brake")
+    with pytest.raises(OptionsError, match="brake"):
+        FuzzyPlusOptions(brake=1)
+
+
+@pytest.mark.parametrize(
+    "speeds",
+    [(), (1.5,), (0.0,), (-0.5,), (0.3, 0.6), (math.nan,), [0.75], (True,), ("0.7",)],
+)
+def test_bad_brake_speeds_are_refused(speeds):
+    if speeds == ():
+        FuzzyPlusOptions(brake_speeds_mps=speeds)  # no slower speed: brake does nothing
+        return
+    with pytest.raises(OptionsError, match="brake_speeds_mps"):
+        FuzzyPlusOptions(brake_speeds_mps=speeds)
