@@ -47,14 +47,13 @@ One option is off by default and is not one of the switches:
 
 * ``brake`` — with ``path_check``: when no heading's path keeps the clearance at cruise, the
   fan is flown again at each of ``brake_speeds_mps`` in turn (slower, so the same yaw rate
-  turns tighter: radius v / ψ̇), the speed falling from the vehicle's own with the velocity
-  loop's time constant; the first speed with a heading that keeps the clearance is commanded
-  with it (:class:`~quadavoid.sim.Steer`), and when none has one, the slowest with its
+  turns tighter: radius v / ψ̇), the velocity following from the vehicle's own with the
+  velocity loop's time constant; the first speed with a heading that keeps the clearance is
+  commanded with it (:class:`~quadavoid.sim.Steer`), and when none has one, the slowest with its
   farthest path. The next frame that finds a path at cruise speeds up again. Measured (README,
-  "Braking"): it saves the real campaign's mission 11, which at cruise took the farthest path
+  real scenes): it saves the real campaign's mission 11, which at cruise took the farthest path
   straight down a gap narrower than the vehicle, but other flights change with it and the
-  totals do not improve (real 29/30 either way; walls, 40 scenes, 5 collisions against 7) —
-  turning nearly on the spot, the kinematic path it checks is further from the flown one.
+  totals do not improve (real 28/30 against 29/30; walls, 40 scenes, the same 7 collisions).
 """
 
 from __future__ import annotations
@@ -210,26 +209,34 @@ def flown_paths(
     turn_rate: float,
     horizon_s: float,
     dt: float = 0.05,
-    speed0: float | None = None,
+    velocity0: np.ndarray | None = None,
     tau_s: float = 0.4,
 ) -> np.ndarray:
     """(C, K, 2) the horizontal paths flown over ``horizon_s`` for each commanded heading of
     ``commands`` (C,): the heading slews from ``heading`` towards the command the short way
-    round at ``turn_rate`` [rad/s], the vehicle moving at ``speed`` along it (or, from
-    ``speed0`` now, at a speed that approaches ``speed`` with time constant ``tau_s``); K =
-    horizon / dt samples, the first ``dt`` after now."""
+    round at ``turn_rate`` [rad/s], the vehicle moving at ``speed`` along it; or, given its
+    horizontal ``velocity0`` (2,) now, with a velocity that follows ``speed`` along the heading
+    through a first-order lag of time constant ``tau_s`` (the velocity loop's: slowing down,
+    and turning, it goes on the way it was going for a while). K = horizon / dt samples, the
+    first ``dt`` after now."""
     steps = max(1, math.ceil(horizon_s / dt))
     t = dt * np.arange(1, steps + 1)  # (K,)
     delta = np.asarray(wrap_angle(np.asarray(commands, dtype=np.float64) - heading))
     # Heading at the middle of each step (midpoint rule: exact on the straight part).
     turned = np.minimum(turn_rate * (t - dt / 2)[None, :], np.abs(delta)[:, None])
     h = heading + np.sign(delta)[:, None] * turned  # (C, K)
-    if speed0 is None:
-        ds = speed * dt
-    else:  # the distance flown in each step, exactly, under the first-order speed change
-        s = speed * t + (speed0 - speed) * tau_s * (1.0 - np.exp(-t / tau_s))
-        ds = np.diff(s, prepend=0.0)[None, :, None]  # (1, K, 1)
-    step = ds * np.stack([np.cos(h), np.sin(h)], axis=-1)  # (C, K, 2)
+    along = np.stack([np.cos(h), np.sin(h)], axis=-1)  # (C, K, 2)
+    if velocity0 is None:
+        step = speed * dt * along
+    else:  # v_k = a v_(k-1) + (1 − a) u_k, the lag exact for u held over each step
+        a = math.exp(-dt / tau_s)
+        u = speed * along
+        v = np.empty_like(u)
+        prev = np.broadcast_to(np.asarray(velocity0, dtype=np.float64)[:2], u[:, 0].shape)
+        for k in range(steps):
+            prev = a * prev + (1.0 - a) * u[:, k]
+            v[:, k] = prev
+        step = dt * v
     return np.asarray(position[:2], dtype=np.float64) + np.cumsum(step, axis=1)
 
 
@@ -339,11 +346,12 @@ class FuzzyPlusController:
 
     def _path_clearance(
         self, tree, position: np.ndarray, heading: float, commands: np.ndarray,
-        brake: tuple[float, float] | None = None,
+        brake: tuple[float, np.ndarray] | None = None,
     ) -> np.ndarray:  # fmt: skip
         """(C,) the closest the path flown for each command comes to the points (the
         ``path_min_points``-th nearest, so a lone noisy point does not count); at cruise, or
-        with ``brake`` = (speed, the vehicle's speed now), slowing to that speed."""
+        with ``brake`` = (speed, the vehicle's horizontal velocity now), slowing to that speed
+        from that velocity."""
         o = self.options
         rate, dt = o.cruise_speed_mps / o.turn_radius_m, 0.05
         turn = np.abs(np.asarray(wrap_angle(np.asarray(commands) - heading)))
@@ -354,7 +362,7 @@ class FuzzyPlusController:
             (v, v0), tau = brake, o.brake_tau_s
             # As far ahead as at cruise (path_horizon_s × cruise), and the straight beyond the
             # turn, at the slower speed (plus the way flown while slowing down).
-            lag = tau * max(v0 - v, 0.0) / v
+            lag = tau * max(float(np.hypot(*v0)) - v, 0.0) / v
             horizon = lag + np.maximum(
                 o.path_horizon_s * o.cruise_speed_mps / v, turn / rate + o.path_straight_m / v
             )
@@ -370,7 +378,7 @@ class FuzzyPlusController:
 
     def _checked_heading(
         self, points: np.ndarray, position: np.ndarray, heading: float, desired: float,
-        side: str | None, speed_now: float,
+        side: str | None, velocity: np.ndarray,
     ) -> tuple[float, float | None] | None:  # fmt: skip
         """``path_check``: None when the path flown for ``desired`` keeps ``clearance_m`` from
         the points (or no nearer than the vehicle is now), else (heading, speed) to fly instead:
@@ -400,7 +408,7 @@ class FuzzyPlusController:
         # At cruise the desired heading has failed already; slower, it is tried first.
         tries = [(None, fan)]
         if o.brake:
-            tries += [((v, speed_now), np.r_[desired, fan]) for v in o.brake_speeds_mps]
+            tries += [((v, velocity), np.r_[desired, fan]) for v in o.brake_speeds_mps]
         for brake, candidates in tries:
             # Nearest first, a few at a time: the first that keeps the clearance is the answer,
             # so the farther ones need not be flown (each command's path is its own: the same
@@ -428,8 +436,7 @@ class FuzzyPlusController:
         desired = bearing if decision.heading is None else decision.heading
         side = {"turn_left": "left", "turn_right": "right"}.get(decision.name)
         pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-        speed_now = float(np.hypot(state[3], state[4]))
-        checked = self._checked_heading(pts, position, heading, desired, side, speed_now)
+        checked = self._checked_heading(pts, position, heading, desired, side, state[3:5])
         if checked is None:
             return decision
         flown, speed = checked

@@ -207,30 +207,39 @@ def test_top_keeps_the_road_out_of_a_car_in_the_way():
 
 
 def test_flown_paths_slow_down_with_the_velocity_loops_time_constant():
-    # Straight ahead from 1.5 m/s towards 0.375 m/s with τ = 0.4 s: the distance flown by t is
-    # v t + (v0 − v) τ (1 − e^(−t/τ)) (the integral of v + (v0 − v) e^(−t/τ)).
-    v0, v, tau = 1.5, 0.375, 0.4
-    paths = flown_paths(np.zeros(3), 0.0, np.array([0.0]), v, 0.5, 3.0, 0.05, v0, tau)
-    t = 0.05 * np.arange(1, paths.shape[1] + 1)
-    expected = v * t + (v0 - v) * tau * (1.0 - np.exp(-t / tau))
-    assert np.allclose(paths[0, :, 0], expected, atol=1e-12)
+    # Straight ahead from 1.5 m/s towards 0.375 m/s with τ = 0.4 s: the velocity after k steps
+    # is u + (v0 − u) a^k, a = e^(−dt/τ), and the distance flown by t is close to the integral
+    # of the continuous lag, u t + (v0 − u) τ (1 − e^(−t/τ)).
+    v0, u, tau, dt = 1.5, 0.375, 0.4, 0.05
+    paths = flown_paths(np.zeros(3), 0.0, np.array([0.0]), u, 0.5, 3.0, dt, (v0, 0.0), tau)
+    k = np.arange(1, paths.shape[1] + 1)
+    a = math.exp(-dt / tau)
+    assert np.allclose(paths[0, :, 0], np.cumsum(dt * (u + (v0 - u) * a**k)), atol=1e-12)
     assert np.allclose(paths[0, :, 1], 0.0)
-    # Without speed0 the speed is constant, as before.
-    flat = flown_paths(np.zeros(3), 0.0, np.array([0.0]), v, 0.5, 3.0, 0.05)
-    assert np.allclose(flat[0, :, 0], v * t, atol=1e-12)
+    t = dt * k
+    continuous = u * t + (v0 - u) * tau * (1.0 - np.exp(-t / tau))
+    assert np.max(np.abs(paths[0, :, 0] - continuous)) < 0.05
+    # Sideways at first: the vehicle flying +y at 1 m/s told to go +x drifts on along +y.
+    side = flown_paths(np.zeros(3), 0.0, np.array([0.0]), u, 0.5, 3.0, dt, (0.0, 1.0), tau)
+    assert side[0, -1, 1] == pytest.approx(dt * np.sum(a**k), abs=1e-9)
+    # Without a velocity the speed is constant, as before.
+    flat = flown_paths(np.zeros(3), 0.0, np.array([0.0]), u, 0.5, 3.0, dt)
+    assert np.allclose(flat[0, :, 0], u * t, atol=1e-12)
 
 
-def _braked_clearance(points, command_deg, v, v0=0.0, tau=0.4, rate=0.5, horizon=12.0):
-    """As :func:`_independent_clearance` from heading 0 at the origin, the speed going from
-    ``v0`` to ``v`` as v + (v0 − v) e^(−t/τ), the heading slewing at ``rate``."""
-    x = y = h = 0.0
+def _braked_clearance(points, command_deg, v, tau=0.4, rate=0.5, horizon=12.0):
+    """As :func:`_independent_clearance` from rest at the origin, heading 0: the velocity
+    follows v along the heading with the lag dv/dt = (v·(cos h, sin h) − v_now) / τ, the
+    heading slewing at ``rate`` (explicit Euler at 1 ms)."""
+    x = y = h = vx = vy = 0.0
     c, dt = math.radians(command_deg), 1e-3
     best = math.inf
-    for i in range(int(horizon / dt)):
+    for _ in range(int(horizon / dt)):
         e = (c - h + math.pi) % (2 * math.pi) - math.pi
         h += math.copysign(min(rate * dt, abs(e)), e)
-        s = v + (v0 - v) * math.exp(-(i + 0.5) * dt / tau)
-        x, y = x + s * dt * math.cos(h), y + s * dt * math.sin(h)
+        vx += (v * math.cos(h) - vx) * dt / tau
+        vy += (v * math.sin(h) - vy) * dt / tau
+        x, y = x + vx * dt, y + vy * dt
         best = min(best, float(np.hypot(points[:, 0] - x, points[:, 1] - y).min()))
     return best
 
