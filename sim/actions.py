@@ -202,7 +202,7 @@ def fly_world_of(options: FlyOptions, progress: Progress | None = None) -> World
         if progress is not None:
             progress("reconstructing", 1, 1)
         return world
-    for name in ("goal", "baseline_m", "camera", "video"):
+    for name in ("goal", "baseline_m", "camera", "video", "start_frame", "goal_frame"):
         if getattr(options, name) is not None:
             raise OptionsError(
                 name, "applies to a real scene folder only (a synthetic scene's is in its file)"

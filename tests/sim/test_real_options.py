@@ -23,6 +23,16 @@ def test_fly_options_name_the_field(kwargs, field):
     assert info.value.field == field
 
 
+@pytest.mark.parametrize("field", ["start_frame", "goal_frame", "baseline_m"])
+def test_real_scene_options_on_a_synthetic_scene_are_refused(field):
+    # A synthetic scene's start and goal are in its file: a frame index means nothing there.
+    from quadavoid.sim.actions import fly_world_of
+
+    with pytest.raises(OptionsError, match="real scene folder only") as info:
+        fly_world_of(FlyOptions(scene="demo", **{field: 3}))
+    assert info.value.field == field
+
+
 @pytest.mark.parametrize(
     "kwargs, field",
     [({"real": Path("rec"), "flights": 0}, "flights"),
