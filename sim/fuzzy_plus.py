@@ -355,20 +355,19 @@ class FuzzyPlusController:
         o = self.options
         rate, dt = o.cruise_speed_mps / o.turn_radius_m, 0.05
         turn = np.abs(np.asarray(wrap_angle(np.asarray(commands) - heading)))
+        tau = o.brake_tau_s
         if brake is None:
             v, v0 = o.cruise_speed_mps, None
             horizon = np.maximum(o.path_horizon_s, turn / rate + o.path_straight_m / v)  # (C,)
         else:
-            (v, v0), tau = brake, o.brake_tau_s
+            v, v0 = brake
             # As far ahead as at cruise (path_horizon_s × cruise), and the straight beyond the
             # turn, at the slower speed (plus the way flown while slowing down).
             lag = tau * max(float(np.hypot(*v0)) - v, 0.0) / v
             horizon = lag + np.maximum(
                 o.path_horizon_s * o.cruise_speed_mps / v, turn / rate + o.path_straight_m / v
             )
-        paths = flown_paths(
-            position, heading, commands, v, rate, float(horizon.max()), dt, v0, o.brake_tau_s
-        )
+        paths = flown_paths(position, heading, commands, v, rate, float(horizon.max()), dt, v0, tau)
         k = o.path_min_points
         dist, _ = tree.query(paths.reshape(-1, 2), k=k)
         dist = (dist if k == 1 else dist[:, -1]).reshape(paths.shape[:2])
