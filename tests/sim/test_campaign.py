@@ -94,3 +94,9 @@ def test_campaign_cli_writes_csv_summary_and_plot(tmp_path):
     assert again.exit_code == 2 and "--force" in again.stderr
     bad = CliRunner().invoke(app, ["campaign", "--vision", "sonar", "--out", str(tmp_path / "b")])
     assert bad.exit_code == 2 and "unknown vision" in bad.stderr
+    # The table's title names the vision flown, the default included.
+    table = CliRunner().invoke(
+        app, ["campaign", "--scenes", "1", "--controllers", "none", "--out", str(tmp_path / "t")]
+    )
+    assert table.exit_code == 0, table.output
+    assert "1 scenes, points vision" in table.stdout and "None" not in table.stdout
