@@ -1,7 +1,7 @@
 """``fuzzy-plus``: the paper's controller (zone, Fig. 4, Table 2) with switchable additions.
 
 The paper's fuzzy output depends only on (d, θ) of the nearest point B and the side on α1 > α2.
-Six additions, each a switch of :class:`FuzzyPlusOptions` so that a campaign can measure what
+Eight additions, each a switch of :class:`FuzzyPlusOptions` so that a campaign can measure what
 each one buys (all off is the paper's controller with its side hysteresis, ``fuzzy``):
 
 * ``feasibility`` — a side is taken only if it can be flown: no point of the zone lies within
@@ -43,17 +43,20 @@ each one buys (all off is the paper's controller with its side hysteresis, ``fuz
   needs a turn wider than the space left, the next obstacle on the way out of a turn, a point
   the vehicle has already passed and would turn back into.
 
-One option is off by default and is not one of the switches:
-
 * ``brake`` — with ``path_check``: when no heading's path keeps the clearance at cruise, the
   fan is flown again at each of ``brake_speeds_mps`` in turn (slower, so the same yaw rate
   turns tighter: radius v / ψ̇), the velocity following from the vehicle's own with the
   velocity loop's time constant; the first speed with a heading that keeps the clearance is
   commanded with it (:class:`~quadavoid.sim.Steer`), and when none has one, the slowest with its
-  farthest path. The next frame that finds a path at cruise speeds up again. Measured (README,
-  real scenes): it saves the real campaign's mission 11, which at cruise took the farthest path
-  straight down a gap narrower than the vehicle, but other flights change with it and the
-  totals do not improve (real 28/30 against 29/30; walls, 40 scenes, the same 7 collisions).
+  farthest path. The next frame that finds a path at cruise speeds up again. A quadcopter can
+  slow down; the paper's model cruises, and boxed in at cruise the farthest path can still be
+  a gap narrower than the vehicle (the real campaign's mission 11, README).
+* ``approach`` — the final approach, as the baselines have it (``VfhOptions.approach_m``):
+  within ``approach_m`` of the goal, when the straight line to it keeps ``clearance_m`` from
+  the points of the path band and (with ``path_check``) the turn onto it, flown only as far
+  as the goal, does too, the vehicle flies to the goal. The zone's 2 m corridor holds an
+  obstacle beside the goal, and the turn away from it can carry the vehicle past a goal it
+  was about to reach (``Params.reach_tol`` is 0.1 m) and round again.
 """
 
 from __future__ import annotations
@@ -83,6 +86,8 @@ SWITCHES = (
     "top",
     "economy",
     "path_check",
+    "brake",
+    "approach",
 )  # all on by default
 # path_check flies its candidate headings this many at a time, nearest first.
 _PATH_BATCH = 8
@@ -98,6 +103,8 @@ class FuzzyPlusOptions:
     top: bool = True
     economy: bool = True
     path_check: bool = True
+    brake: bool = True
+    approach: bool = True
     # The paper controller's side hysteresis and corridor (sim.controllers.FuzzyOptions).
     commit_release_s: float = 1.0
     switch_margin_deg: float = 10.0
@@ -131,21 +138,22 @@ class FuzzyPlusOptions:
     path_step_deg: float = 5.0
     path_band_m: float = 0.8
     path_min_points: int = 3
-    # brake (off by default, see the module docstring): slow down when no heading clears at
-    # cruise; the slower speeds tried, fastest first (turn radii 1.5 m and 0.75 m at ψ̇ 0.5 rad/s),
-    # and how fast the vehicle's speed follows a new one: 1 / Gains.k_vel.
-    brake: bool = False
+    # brake: the slower speeds tried when no heading clears at cruise, fastest first (turn
+    # radii 1.5 m and 0.75 m at ψ̇ 0.5 rad/s), and how fast the vehicle's speed follows a new
+    # one: 1 / Gains.k_vel.
     brake_speeds_mps: tuple[float, ...] = (0.75, 0.375)
     brake_tau_s: float = 0.4
+    # approach: within this of the goal (horizontally), the final approach is tried.
+    approach_m: float = 6.0
 
     def __post_init__(self) -> None:
-        for name in (*SWITCHES, "brake"):
+        for name in SWITCHES:
             if not isinstance(getattr(self, name), bool):
                 raise OptionsError(f"fuzzy_plus.{name}", "must be true or false")
         for name in (
             "corridor_half_width_m", "turn_radius_m", "slab_below_m", "slab_above_m",
             "cruise_speed_mps", "path_horizon_s", "path_step_deg", "path_band_m",
-            "path_straight_m", "brake_tau_s",
+            "path_straight_m", "brake_tau_s", "approach_m",
         ):  # fmt: skip
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
@@ -346,7 +354,7 @@ class FuzzyPlusController:
 
     def _path_clearance(
         self, tree, position: np.ndarray, heading: float, commands: np.ndarray,
-        brake: tuple[float, np.ndarray] | None = None,
+        brake: tuple[float, np.ndarray] | None = None, until_s: float | None = None,
     ) -> np.ndarray:  # fmt: skip
         """(C,) the closest the path flown for each command comes to the points (the
         ``path_min_points``-th nearest, so a lone noisy point does not count); at cruise, or
@@ -367,6 +375,8 @@ class FuzzyPlusController:
             horizon = lag + np.maximum(
                 o.path_horizon_s * o.cruise_speed_mps / v, turn / rate + o.path_straight_m / v
             )
+        if until_s is not None:  # the path ends there (the goal)
+            horizon = np.full(len(turn), until_s)
         paths = flown_paths(position, heading, commands, v, rate, float(horizon.max()), dt, v0, tau)
         k = o.path_min_points
         dist, _ = tree.query(paths.reshape(-1, 2), k=k)
@@ -423,18 +433,47 @@ class FuzzyPlusController:
                     return float(candidates[lo + ok[0]]), None if brake is None else brake[0]
         return float(candidates[int(np.argmax(clear))]), None if brake is None else brake[0]
 
+    def _approach(self, points: np.ndarray, position: np.ndarray, heading: float) -> bool:
+        """The final approach: the goal is within ``approach_m``, the straight line to it
+        keeps ``clearance_m`` from the points in the path band, and (with ``path_check``) so
+        does the turn onto it, flown as far as the goal."""
+        from scipy.spatial import cKDTree
+
+        from quadavoid.sim.controllers import clear_approach
+
+        o = self.options
+        if not o.approach or not clear_approach(
+            points, position, self.goal, o.approach_m, o.clearance_m, o.path_band_m
+        ):
+            return False
+        near = points[np.abs(points[:, 2] - position[2]) <= o.path_band_m, :2]
+        if not o.path_check or len(near) < o.path_min_points:
+            return True
+        bearing = math.atan2(self.goal[1] - position[1], self.goal[0] - position[0])
+        rate = o.cruise_speed_mps / o.turn_radius_m
+        dist = float(np.hypot(*(self.goal[:2] - position[:2])))
+        until = abs(wrap_angle(bearing - heading)) / rate + dist / o.cruise_speed_mps
+        tree = cKDTree(near)
+        now = float(np.atleast_1d(tree.query(position[:2], k=o.path_min_points)[0])[-1])
+        need = min(o.clearance_m, now - 0.02)
+        clear = self._path_clearance(tree, position, heading, np.array([bearing]), until_s=until)
+        return bool(clear[0] >= need)
+
     def decide(self, t: float, state: np.ndarray, points: np.ndarray):
+        from quadavoid.sim.controllers import FLY_TO_TARGET, Decision
+
+        pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        if self._approach(pts, state[0:3], heading_from_yaw(state[8])):
+            return Decision(FLY_TO_TARGET, None)
         decision = self._decide(t, state, points)
         if not self.options.path_check:
             return decision
-        from quadavoid.sim.controllers import Decision
 
         position = state[0:3]
         heading = heading_from_yaw(state[8])
         bearing = math.atan2(self.goal[1] - position[1], self.goal[0] - position[0])
         desired = bearing if decision.heading is None else decision.heading
         side = {"turn_left": "left", "turn_right": "right"}.get(decision.name)
-        pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         checked = self._checked_heading(pts, position, heading, desired, side, state[3:5])
         if checked is None:
             return decision

@@ -107,6 +107,11 @@ def test_options():
         FULL.only("magic")
     with pytest.raises(OptionsError, match=r"fuzzy_plus\.turn_radius_m"):
         FuzzyPlusOptions(turn_radius_m=0.0)
+    for bad in (0.0, -1.0, math.nan, math.inf):
+        with pytest.raises(OptionsError, match=r"fuzzy_plus\.approach_m"):
+            FuzzyPlusOptions(approach_m=bad)
+    with pytest.raises(OptionsError, match=r"fuzzy_plus\.approach"):
+        FuzzyPlusOptions(approach="yes")
 
 
 def test_economy_holds_the_turn_to_the_clearing_heading_plus_margin():
@@ -256,7 +261,7 @@ def test_brake_slows_down_when_no_heading_clears_at_cruise():
     cruising = FuzzyPlusController(GOAL, FULL.only("path_check")).decide(0.0, state(), DEAD_END)
     assert cruising.speed is None  # without brake: the farthest path, at cruise
     assert _independent_clearance(flat, 0, math.degrees(cruising.heading), horizon=8.0) < 0.8
-    braking = replace(FULL.only("path_check"), brake=True)
+    braking = FULL.only("path_check", "brake")
     d = FuzzyPlusController(GOAL, braking).decide(0.0, state(), DEAD_END)
     assert d.speed == FULL.brake_speeds_mps[0]
     turn = wrap_angle(d.heading)
@@ -272,15 +277,18 @@ def test_brake_slows_down_when_no_heading_clears_at_cruise():
 def test_brake_is_not_used_where_a_heading_clears_at_cruise():
     # The same walls 8 m ahead: a left turn at cruise keeps 0.8 m, so the speed stays.
     far = DEAD_END + np.array([4.5, 0.0, 0.0])
-    d = FuzzyPlusController(GOAL, replace(FULL, brake=True)).decide(0.0, state(), far)
+    d = FuzzyPlusController(GOAL, FULL).decide(0.0, state(), far)
     assert d.heading is not None and d.speed is None
 
 
-def test_brake_is_off_by_default_and_not_a_switch():
-    assert not FULL.brake
-    assert FuzzyPlusController(GOAL, FULL).decide(0.0, state(), DEAD_END).speed is None
-    with pytest.raises(OptionsError, match="unknown switch"):
-        FULL.only("brake")
+def test_brake_is_a_switch_on_by_default():
+    assert FULL.brake
+    assert FuzzyPlusController(GOAL, FULL).decide(0.0, state(), DEAD_END).speed is not None
+    assert not FULL.only("path_check").brake
+    # Without path_check there is no fan to fly slower: brake alone changes nothing.
+    alone = FuzzyPlusController(GOAL, FULL.only("brake")).decide(0.0, state(), DEAD_END)
+    paper = FuzzyPlusController(GOAL, FULL.only()).decide(0.0, state(), DEAD_END)
+    assert (alone.name, alone.heading, alone.speed) == (paper.name, paper.heading, None)
     with pytest.raises(OptionsError, match="brake"):
         FuzzyPlusOptions(brake=1)
 
@@ -295,3 +303,43 @@ def test_bad_brake_speeds_are_refused(speeds):
         return
     with pytest.raises(OptionsError, match="brake_speeds_mps"):
         FuzzyPlusOptions(brake_speeds_mps=speeds)
+
+
+# The final approach. A box beside the last 2 m to a goal 2 m ahead: 1.2 m to the left of the
+# line, inside the zone's 2 m corridor, so the zone turns away from it; the line to the goal
+# keeps 1.2 m > 0.8 m from it, so the approach flies to the goal.
+NEAR_GOAL = np.array([2.0, 0.0, 3.0])
+BESIDE = box(1.0, 2.5, 1.2, 2.0, 0.0, 5.0)
+
+
+def test_approach_flies_to_a_goal_whose_line_is_clear():
+    without = FuzzyPlusController(NEAR_GOAL, replace(FULL, approach=False))
+    assert without.decide(0.0, state(), BESIDE).name in ("turn_left", "turn_right")
+    d = FuzzyPlusController(NEAR_GOAL, FULL).decide(0.0, state(), BESIDE)
+    assert d.name == "fly_to_target" and d.heading is None
+    # Beyond approach_m it is the zone's decision again.
+    far = FuzzyPlusController(NEAR_GOAL, replace(FULL, approach_m=1.9))
+    assert far.decide(0.0, state(), BESIDE).name in ("turn_left", "turn_right")
+
+
+def test_approach_needs_the_line_to_the_goal_clear():
+    # The box moved to 0.7 m from the line: under the 0.8 m clearance.
+    d = FuzzyPlusController(NEAR_GOAL, FULL).decide(0.0, state(), BESIDE - [0.0, 0.5, 0.0])
+    assert d.name != "fly_to_target"
+
+
+def test_approach_needs_the_turn_onto_the_line_clear():
+    # The goal 3 m behind (bearing −170.5°): the short way round is a right turn, centre
+    # (0, −3) at the 3 m turn radius, through (3, −3) after a quarter turn. A post there is
+    # 2.3 m and more from the straight line to the goal, but on the turn's arc.
+    goal = np.array([-3.0, -0.5, 3.0])
+    post = box(2.8, 3.2, -3.2, -2.8, 0.0, 5.0, h=0.2)
+    ctl = FuzzyPlusController(goal, FULL)
+    pts = post.astype(np.float64)
+    assert not ctl._approach(pts, state()[0:3], 0.0)
+    # Without the path check only the line counts, and it is clear.
+    assert FuzzyPlusController(goal, replace(FULL, path_check=False))._approach(
+        pts, state()[0:3], 0.0
+    )
+    # With the post moved off the arc (to the left of the start) the turn is clear too.
+    assert ctl._approach(post + [0.0, 6.0, 0.0], state()[0:3], 0.0)
