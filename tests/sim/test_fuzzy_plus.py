@@ -324,7 +324,7 @@ def test_approach_flies_to_a_goal_whose_line_is_clear():
 
 def test_approach_needs_the_line_to_the_goal_clear():
     # The box moved to 0.7 m from the line: under the 0.8 m clearance.
-    d = FuzzyPlusController(NEAR_GOAL, FULL).decide(0.0, state(), BESIDE - [0.0, 0.5, 0.0])
+    d = FuzzyPlusController(NEAR_GOAL, FULL).decide(0.0, state(), BESIDE - np.array([0.0, 0.5, 0.0]))
     assert d.name != "fly_to_target"
 
 
@@ -342,4 +342,4 @@ def test_approach_needs_the_turn_onto_the_line_clear():
         pts, state()[0:3], 0.0
     )
     # With the post moved off the arc (to the left of the start) the turn is clear too.
-    assert ctl._approach(post + [0.0, 6.0, 0.0], state()[0:3], 0.0)
+    assert ctl._approach(post + np.array([0.0, 6.0, 0.0]), state()[0:3], 0.0)
