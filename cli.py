@@ -454,9 +454,10 @@ def campaign(
         for n, s in doc["controllers"].items()
     ]  # fmt: skip
     columns = ["controller", "success [95 %]", "collision [95 %]", "clear p5/p50 m", "path"]
-    title = f"{doc['scenes']} scenes, {doc['vision']} vision"
+    seen = f"{doc['vision']} vision"
+    title = f"{doc['scenes']} scenes, {seen}"
     if real is not None:
-        title = f"{doc['scenes']} blocked missions in {real.name} (judge set), {doc['vision']} vision"
+        title = f"{doc['scenes']} blocked missions in {real.name} (judge set), {seen}"
     term.show_table(console, title, columns, rows)
     for pair, tests in doc.get("paired", {}).items():
         console.print(

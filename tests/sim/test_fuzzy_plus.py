@@ -324,7 +324,8 @@ def test_approach_flies_to_a_goal_whose_line_is_clear():
 
 def test_approach_needs_the_line_to_the_goal_clear():
     # The box moved to 0.7 m from the line: under the 0.8 m clearance.
-    d = FuzzyPlusController(NEAR_GOAL, FULL).decide(0.0, state(), BESIDE - np.array([0.0, 0.5, 0.0]))
+    closer = BESIDE - np.array([0.0, 0.5, 0.0])
+    d = FuzzyPlusController(NEAR_GOAL, FULL).decide(0.0, state(), closer)
     assert d.name != "fly_to_target"
 
 
