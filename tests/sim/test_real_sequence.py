@@ -138,6 +138,21 @@ def test_kitti_start_frames_fly_without_judge_collision(kitti_scene, start_frame
     assert s["outside_model_s"] >= 0.0
 
 
+def test_kitti_real_campaign_meets_the_bars(kitti_scene):
+    """The real campaign of the README: 30 missions whose straight line the judge blocks.
+    fuzzy-plus reaches ≥ 95 % with no collision against the judge and judge clearance p5
+    ≥ 0.3 m; the straight line collides in ≥ 80 % (measured: 29/30, none, 0.53 m; 30/30)."""
+    from quadavoid.sim.real_campaign import run_real_campaign
+
+    r = run_real_campaign(kitti_scene, 30, controllers=("fuzzy-plus", "none"))
+    s = r.summary
+    assert s["scenes"] == 30 and s["blocked_share"] == 1.0
+    plus = s["controllers"]["fuzzy-plus"]
+    assert plus["success_rate"] >= 0.95 and plus["collision_rate"] == 0.0, plus
+    assert plus["judge_clearance_m_p5"] >= 0.3, plus
+    assert s["straight_line_collision_rate"] >= 0.8
+
+
 def test_scaled_temple_is_avoided_and_judged_by_the_other_views(temple_scene):
     scene = temple_scene
     judge = scene.judge_points
