@@ -16,7 +16,8 @@ None to hand back to the simulator's waypoint logic (fly to the goal).
   (:mod:`quadavoid.avoidance.vfh`);
 * :class:`~quadavoid.sim.fuzzy_plus.FuzzyPlusController` (``fuzzy-plus``) — the paper's zone,
   Fig. 4 and Table 2 plus switchable additions (side feasibility, the extent A/C, hysteresis
-  between consecutive obstacles, the obstacle's top).
+  between consecutive obstacles, the obstacle's top, economy, the flown-path check, braking
+  and the final approach).
 
 They live in ``sim`` rather than ``avoidance`` because they speak the simulator's language
 (its state layout, time, the yaw → optical-axis mount); ``avoidance`` stays the paper's pure
