@@ -352,6 +352,21 @@ class FuzzyPlusController:
 
     # -- the path ----------------------------------------------------------------------------
 
+    def _path_points(self, points: np.ndarray, position: np.ndarray):
+        """What ``path_check`` checks paths against: (a KD-tree of the points within
+        ``path_band_m`` of the altitude, horizontally; the clearance a path must keep from
+        them — ``clearance_m``, or no nearer than the vehicle is now where it is nearer
+        already), or None when there are fewer than ``path_min_points`` of them."""
+        from scipy.spatial import cKDTree
+
+        o = self.options
+        near = points[np.abs(points[:, 2] - position[2]) <= o.path_band_m, :2]
+        if len(near) < o.path_min_points:
+            return None
+        tree = cKDTree(near)
+        now = float(np.atleast_1d(tree.query(position[:2], k=o.path_min_points)[0])[-1])
+        return tree, min(o.clearance_m, now - 0.02)
+
     def _path_clearance(
         self, tree, position: np.ndarray, heading: float, commands: np.ndarray,
         brake: tuple[float, np.ndarray] | None = None, until_s: float | None = None,
@@ -394,16 +409,11 @@ class FuzzyPlusController:
         the heading nearest to ``desired`` whose path does, ties to ``side``, at cruise (speed
         None); with ``brake``, when none does at cruise, the same at each slower speed in turn;
         when none does at all, the heading whose path stays farthest away at the slowest."""
-        from scipy.spatial import cKDTree
-
         o = self.options
-        near = points[np.abs(points[:, 2] - position[2]) <= o.path_band_m, :2]
-        if len(near) < o.path_min_points:
+        band = self._path_points(points, position)
+        if band is None:
             return None
-        tree = cKDTree(near)
-        now, _ = tree.query(position[:2], k=o.path_min_points)
-        now = float(np.atleast_1d(now)[-1])
-        need = min(o.clearance_m, now - 0.02)
+        tree, need = band
         if self._path_clearance(tree, position, heading, np.array([desired]))[0] >= need:
             return None
         n = round(180.0 / o.path_step_deg)
@@ -437,8 +447,6 @@ class FuzzyPlusController:
         """The final approach: the goal is within ``approach_m``, the straight line to it
         keeps ``clearance_m`` from the points in the path band, and (with ``path_check``) so
         does the turn onto it, flown as far as the goal."""
-        from scipy.spatial import cKDTree
-
         from quadavoid.sim.controllers import clear_approach
 
         o = self.options
@@ -446,16 +454,14 @@ class FuzzyPlusController:
             points, position, self.goal, o.approach_m, o.clearance_m, o.path_band_m
         ):
             return False
-        near = points[np.abs(points[:, 2] - position[2]) <= o.path_band_m, :2]
-        if not o.path_check or len(near) < o.path_min_points:
+        band = self._path_points(points, position) if o.path_check else None
+        if band is None:
             return True
+        tree, need = band
         bearing = math.atan2(self.goal[1] - position[1], self.goal[0] - position[0])
         rate = o.cruise_speed_mps / o.turn_radius_m
         dist = float(np.hypot(*(self.goal[:2] - position[:2])))
         until = abs(wrap_angle(bearing - heading)) / rate + dist / o.cruise_speed_mps
-        tree = cKDTree(near)
-        now = float(np.atleast_1d(tree.query(position[:2], k=o.path_min_points)[0])[-1])
-        need = min(o.clearance_m, now - 0.02)
         clear = self._path_clearance(tree, position, heading, np.array([bearing]), until_s=until)
         return bool(clear[0] >= need)
 
