@@ -336,11 +336,10 @@ def test_approach_needs_the_turn_onto_the_line_clear():
     goal = np.array([-3.0, -0.5, 3.0])
     post = box(2.8, 3.2, -3.2, -2.8, 0.0, 5.0, h=0.2)
     ctl = FuzzyPlusController(goal, FULL)
-    pts = post.astype(np.float64)
-    assert not ctl._approach(pts, state()[0:3], 0.0)
+    assert not ctl._approach(post, state()[0:3], 0.0)
     # Without the path check only the line counts, and it is clear.
     assert FuzzyPlusController(goal, replace(FULL, path_check=False))._approach(
-        pts, state()[0:3], 0.0
+        post, state()[0:3], 0.0
     )
     # With the post moved off the arc (to the left of the start) the turn is clear too.
     assert ctl._approach(post + np.array([0.0, 6.0, 0.0]), state()[0:3], 0.0)
