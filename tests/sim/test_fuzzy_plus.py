@@ -343,3 +343,13 @@ def test_approach_needs_the_turn_onto_the_line_clear():
     )
     # With the post moved off the arc (to the left of the start) the turn is clear too.
     assert ctl._approach(post + np.array([0.0, 6.0, 0.0]), state()[0:3], 0.0)
+
+
+def test_approach_flies_the_path_only_as_far_as_the_goal():
+    # A wall 1.5 m beyond a goal 2 m ahead: the flight ends at the goal, so the wall does not
+    # block the approach; path_check's own horizon (3 s, 4.5 m) would have reached it.
+    wall = box(3.5, 3.7, -1.0, 1.0, 0.0, 5.0, h=0.2)
+    assert FuzzyPlusController(NEAR_GOAL, FULL)._approach(wall, state()[0:3], 0.0)
+    ctl = FuzzyPlusController(NEAR_GOAL, FULL)
+    tree, need = ctl._path_points(wall, state()[0:3])
+    assert ctl._path_clearance(tree, state()[0:3], 0.0, np.array([0.0]))[0] < need
