@@ -374,24 +374,24 @@ class FuzzyPlusController:
         """(C,) the closest the path flown for each command comes to the points (the
         ``path_min_points``-th nearest, so a lone noisy point does not count); at cruise, or
         with ``brake`` = (speed, the vehicle's horizontal velocity now), slowing to that speed
-        from that velocity."""
+        from that velocity; each flown over its own horizon, or over ``until_s`` when given
+        (the final approach: the flight ends at the goal)."""
         o = self.options
         rate, dt = o.cruise_speed_mps / o.turn_radius_m, 0.05
         turn = np.abs(np.asarray(wrap_angle(np.asarray(commands) - heading)))
         tau = o.brake_tau_s
-        if brake is None:
-            v, v0 = o.cruise_speed_mps, None
+        v, v0 = (o.cruise_speed_mps, None) if brake is None else brake
+        if until_s is not None:
+            horizon = np.full(len(turn), until_s)
+        elif brake is None:
             horizon = np.maximum(o.path_horizon_s, turn / rate + o.path_straight_m / v)  # (C,)
         else:
-            v, v0 = brake
             # As far ahead as at cruise (path_horizon_s × cruise), and the straight beyond the
             # turn, at the slower speed (plus the way flown while slowing down).
             lag = tau * max(float(np.hypot(*v0)) - v, 0.0) / v
             horizon = lag + np.maximum(
                 o.path_horizon_s * o.cruise_speed_mps / v, turn / rate + o.path_straight_m / v
             )
-        if until_s is not None:  # the path ends there (the goal)
-            horizon = np.full(len(turn), until_s)
         paths = flown_paths(position, heading, commands, v, rate, float(horizon.max()), dt, v0, tau)
         k = o.path_min_points
         dist, _ = tree.query(paths.reshape(-1, 2), k=k)
@@ -469,14 +469,13 @@ class FuzzyPlusController:
         from quadavoid.sim.controllers import FLY_TO_TARGET, Decision
 
         pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-        if self._approach(pts, state[0:3], heading_from_yaw(state[8])):
+        position = state[0:3]
+        heading = heading_from_yaw(state[8])
+        if self._approach(pts, position, heading):
             return Decision(FLY_TO_TARGET, None)
         decision = self._decide(t, state, points)
         if not self.options.path_check:
             return decision
-
-        position = state[0:3]
-        heading = heading_from_yaw(state[8])
         bearing = math.atan2(self.goal[1] - position[1], self.goal[0] - position[0])
         desired = bearing if decision.heading is None else decision.heading
         side = {"turn_left": "left", "turn_right": "right"}.get(decision.name)
