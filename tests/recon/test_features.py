@@ -115,3 +115,31 @@ def test_bad_images_raise():
         extract_features(np.zeros((10, 10), np.float32))
     with pytest.raises(ReconstructionError, match="gray or colour"):
         extract_features(np.zeros((10,), np.uint8))
+
+
+def test_one_pass_reduction_keeps_numpys_values_and_ties():
+    """The matcher's one-pass kernel against numpy's own reductions of the same distance
+    matrix, with duplicated descriptors on both sides (exact ties: numpy's argmin keeps the
+    first index, and the second-nearest distance then equals the nearest)."""
+    from quadavoid.recon._match_kernel import nearest_two_and_reverse
+
+    rng = np.random.default_rng(7)
+    A = rng.integers(0, 60, (300, 128)).astype(np.float32)
+    B = rng.integers(0, 60, (280, 128)).astype(np.float32)
+    A[17] = A[3]  # two rows alike: the reverse-nearest of their columns is the first
+    B[40] = B[9]  # two columns alike: a row nearest to them has d_second == d_best
+    B[100] = A[5]  # an exact match (distance 0)
+    dot, n1, n2 = A @ B.T, (A * A).sum(1), (B * B).sum(1)
+    d2 = n1[:, None] + n2[None, :] - 2.0 * dot
+    best, d_best, d_second, col_best = nearest_two_and_reverse(dot, n1, n2)
+    rows = np.arange(len(A))
+    np.testing.assert_array_equal(best, np.argmin(d2, axis=1))
+    np.testing.assert_array_equal(d_best, d2[rows, best])
+    masked = d2.copy()
+    masked[rows, best] = np.inf
+    np.testing.assert_array_equal(d_second, masked.min(axis=1))
+    np.testing.assert_array_equal(col_best, np.argmin(d2, axis=0))
+    assert col_best[best[3]] == 3 and best[5] == 100 and d_best[5] == 0.0
+    tied = np.flatnonzero(np.isin(best, [9, 40]))
+    assert len(tied) and np.all(d_second[tied] == d_best[tied])
+    assert not np.any(best == 40)  # the later of two equal columns is never the nearest
