@@ -78,6 +78,7 @@ def test_damaged_cache_files_are_a_miss_and_are_rewritten(tmp_path):
         ("quadavoid.sim.kernels", ("run_batch", "run_batch_parallel")),
         ("quadavoid.avoidance._kernel", ("evaluate_scalar", "evaluate_batch_parallel")),
         ("quadavoid.avoidance._dbscan", ("dbscan_labels",)),
+        ("quadavoid.recon._match_kernel", ("nearest_two_and_reverse",)),
     ],
 )
 def test_project_kernels_use_the_cache(module, names):
