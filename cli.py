@@ -587,13 +587,21 @@ def reconstruct(
         report = action(options, view)
     if mode == "sequence":
         doc = report.to_dict()
+        ate = doc.get("ate_rmse_m")
         if json_out:
-            return print_json(doc)
-        console.print(
-            f"{doc['registered']}/{doc['frames']} frames registered in {len(doc['segments'])} "
-            f"segment(s), {doc['points']} points, ATE {fmt(doc.get('ate_rmse_m'), '.3f')} m"
-        )
-        return wrote(doc["files"])
+            print_json(doc)
+        else:
+            console.print(
+                f"{doc['registered']}/{doc['frames']} frames registered in "
+                f"{len(doc['segments'])} segment(s), {doc['points']} points"
+                + ("" if ate is None else f", ATE {fmt(ate, '.3f')} m")
+            )
+            wrote(doc["files"])
+        if doc["registered"] == 0:
+            first = doc["frame_status"][0] if doc["frame_status"] else {}
+            why = first.get("reason") or "no initial pair"
+            raise fail(f"no frame could be registered; frame {first.get('name', 0)}: {why}", code=1)
+        return None
     if json_out:
         print_json(report.to_dict())
     else:

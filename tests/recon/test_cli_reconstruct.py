@@ -205,3 +205,24 @@ def test_help_has_examples():
     assert result.exit_code == 0
     assert "Examples" in result.stdout and "quadavoid reconstruct" in result.stdout
     assert "COLMAP text model" in " ".join(result.stdout.split())
+
+
+def test_sequence_with_no_registered_frame_says_why_and_exits_1(tmp_path):
+    """Featureless frames: the report is written, the summary has no ATE to print, and the
+    command fails with the first frame's reason, in text and in --json alike."""
+    import cv2
+
+    folder = tmp_path / "blank"
+    folder.mkdir()
+    for i in range(4):
+        cv2.imwrite(str(folder / f"{i}.png"), np.full((120, 160), 128, np.uint8))
+    cam = tmp_path / "cam.yaml"
+    write_camera_yaml(cam, camera_from_kitti_calib_like(160, 120))
+    out = tmp_path / "out"
+    result = run(folder, "--camera", cam, "--mode", "sequence", "--out", out)
+    assert_one_line_error(result, "no frame could be registered; frame 0.png: no initial pair", 1)
+    assert "0/4 frames registered" in result.stdout and "ATE" not in result.stdout
+    assert json.loads((out / "sequence.json").read_text())["registered"] == 0
+    result = run(folder, "--camera", cam, "--mode", "sequence", "--out", out, "--force", "--json")
+    assert_one_line_error(result, "no frame could be registered", 1)
+    assert json.loads(result.stdout)["registered"] == 0
