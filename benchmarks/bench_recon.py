@@ -9,7 +9,9 @@ pycolmap estimate_essential_matrix on the same matches (ratio 0.8 + mutual check
 references again on ANCHORS.md's ratio-only matches (to show the anchors are reproduced), and
 pycolmap's own pipeline (its SIFT, matcher, estimate_calibrated_two_view_geometry) on KITTI.
 
-Speed: RANSAC on 1000 synthetic correspondences (0.5 px noise; 20 % and 30 % outliers), and a
+Speed: descriptor matching of consecutive KITTI frames against ``cv2.BFMatcher`` doing the same
+(ratio test and mutual check; ``matching_speedup_vs_cv2``), RANSAC on 1000 synthetic
+correspondences (0.5 px noise; 20 % and 30 % outliers), and a
 whole pair along the KITTI sequence with each frame's features computed once, at both SIFT
 first octaves, each against pycolmap's pipeline with its SIFT at the same first octave: 0 (the
 speed setting: full resolution, keypoints of scale >= 1.6 px; ``pair_ms``) and -1 (both
@@ -30,6 +32,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse  # noqa: E402
+import itertools  # noqa: E402
 import json  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
@@ -256,6 +259,46 @@ def ransac_timing(outlier_ratio: float, repeats: int) -> dict:
     return out
 
 
+def matching_timing(seq, repeats: int, pairs: int = 10) -> dict:
+    """Descriptor matching of consecutive KITTI frames (SIFT at octave -1), ratio 0.8 and the
+    mutual check: ours against ``cv2.BFMatcher`` doing the same (``knnMatch`` k=2 plus the
+    reverse ``match``); medians over the pairs of each one's median time, and whether the two
+    give the same matches."""
+    feats = [extract_features(seq.image(i)) for i in range(pairs + 1)]
+    bf = cv2.BFMatcher(cv2.NORM_L2)
+
+    def opencv(f1, f2):
+        knn = bf.knnMatch(f1.descriptors, f2.descriptors, k=2)
+        back = bf.match(f2.descriptors, f1.descriptors)
+        rev = {m.queryIdx: m.trainIdx for m in back}
+        return {(m[0].queryIdx, m[0].trainIdx) for m in knn
+                if len(m) == 2 and m[0].distance < 0.8 * m[1].distance
+                and rev.get(m[0].trainIdx) == m[0].queryIdx}  # fmt: skip
+
+    def median_ms(fn):
+        fn()
+        times = []
+        for _ in range(repeats):
+            tic = time.perf_counter()
+            fn()
+            times.append(1e3 * (time.perf_counter() - tic))
+        return float(np.median(times))
+
+    ours, ref, differ = [], [], 0
+    for f1, f2 in itertools.pairwise(feats):
+        ours.append(median_ms(lambda f1=f1, f2=f2: match_features(f1, f2)))
+        ref.append(median_ms(lambda f1=f1, f2=f2: opencv(f1, f2)))
+        differ += len({tuple(r) for r in match_features(f1, f2)} ^ opencv(f1, f2))
+    return {
+        "pairs": pairs,
+        "keypoints_per_frame": float(np.mean([len(f) for f in feats])),
+        "ours_ms": float(np.median(ours)),
+        "cv2_bfmatcher_ms": float(np.median(ref)),
+        "speedup_vs_cv2": float(np.median(ref) / np.median(ours)),
+        "matches_differing": differ,
+    }
+
+
 def _fmt(d):
     r, t = d["rot_deg"], d["trans_dir_deg"]
     if r["median"] is None:
@@ -303,6 +346,17 @@ def main() -> None:
             ms = acc["pycolmap_pair_ms"]
             log(f"pycolmap pipeline pair (its SIFT + match + two-view): {ms:.1f} ms")
 
+    kitti_path = DATA / "kitti_odometry_07_frames0000-0059"
+    if kitti_path.is_dir():
+        mt = matching_timing(load_scene(kitti_path), max(3, repeats // 3))
+        result["matching"] = mt
+        log(
+            f"\n== matching, {mt['pairs']} KITTI pairs, {mt['keypoints_per_frame']:.0f} keypoints:"
+            f" ours {mt['ours_ms']:.1f} ms, cv2.BFMatcher (knn + reverse) "
+            f"{mt['cv2_bfmatcher_ms']:.1f} ms, {mt['speedup_vs_cv2']:.1f}x;"
+            f" matches differing: {mt['matches_differing']} =="
+        )
+
     for ratio in (0.2, 0.3):
         r = ransac_timing(ratio, repeats)
         result[f"ransac_1000pts_{int(ratio * 100)}pct_outliers_ms"] = r
@@ -318,6 +372,10 @@ def main() -> None:
         "pycolmap_ransac_ms": r30["pycolmap_estimate_fundamental_matrix"],
         "pycolmap_essential_ms": r30["pycolmap_estimate_essential_matrix_default"],
     }
+    if "matching" in result:
+        summary["matching_ms"] = result["matching"]["ours_ms"]
+        summary["cv2_matching_ms"] = result["matching"]["cv2_bfmatcher_ms"]
+        summary["matching_speedup_vs_cv2"] = result["matching"]["speedup_vs_cv2"]
     for key, suffix in (("kitti", ""), ("kitti_first_octave_m1", "_first_octave_m1")):
         if key in result:
             k = result[key]
