@@ -43,8 +43,9 @@ def test_kitti_chunk_is_one_model(kitti_run):
 @pytest.mark.xfail(
     strict=True,
     reason=(
-        "with pycolmap's SIFT from octave 0 (its reference protocol) its whole run is about"
-        " three times faster than from octave -1; ours (octave -1) is not yet half of it"
+        "ours (SIFT from octave -1) takes ~0.85x the time of pycolmap's run (its SIFT from"
+        " octave 0, its reference protocol), not <= 0.5x; octave 0 would be fast enough here"
+        " but costs templeRing's rotation accuracy (median 0.44 deg against 0.14 deg)"
     ),
 )
 def test_kitti_chunk_faster_than_pycolmap(kitti_run):
