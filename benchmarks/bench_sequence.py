@@ -1,6 +1,7 @@
 """Sequence model against pycolmap's incremental mapper on the KITTI chunk, in the same run.
 
     OPENBLAS_NUM_THREADS=1 python benchmarks/bench_sequence.py [--data DIR] [--out DIR]
+        [--first-octave -1|0]
 
 Both run on one thread (BLAS, OpenCV and pycolmap), on the same images and the same fixed
 PINHOLE camera; pycolmap's SIFT starts at octave 0 (the protocol of the reference measurements;
@@ -33,6 +34,7 @@ def main() -> None:
 
     cv2.setNumThreads(1)
     from quadavoid.datasets import load_scene
+    from quadavoid.recon.features import FeatureOptions
     from quadavoid.recon.sfm import SequenceOptions, reconstruct_sequence_model
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -41,17 +43,27 @@ def main() -> None:
     )
     ap.add_argument("--scene", default=CHUNK)
     ap.add_argument("--out", type=Path, default=None, help="also write the outputs here")
+    ap.add_argument(
+        "--first-octave", type=int, choices=(-1, 0), default=-1, help="our SIFT's first octave"
+    )
     args = ap.parse_args()
     scene = load_scene(args.data / args.scene)
     load_before = os.getloadavg()
     with tempfile.TemporaryDirectory() as tmp:
         out = args.out or Path(tmp) / "out"
-        opt = SequenceOptions(check_pycolmap=True, out_dir=out, force=True, num_threads=1)
+        opt = SequenceOptions(
+            features=FeatureOptions(first_octave=args.first_octave),
+            check_pycolmap=True,
+            out_dir=out,
+            force=True,
+            num_threads=1,
+        )
         rep = reconstruct_sequence_model(scene, options=opt)
         doc = rep.to_dict()
     pc = doc.get("pycolmap", {})
     result = {
         "scene": args.scene,
+        "first_octave": args.first_octave,
         "frames": doc["frames"],
         "registered": doc["registered"],
         "segments": len(doc["segments"]),
