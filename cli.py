@@ -553,6 +553,9 @@ def reconstruct(
     check: str = Opt(None, help="'pycolmap': also run pycolmap and compare."),
     mode: str = Opt("pairs", help="pairs (two-view models) or sequence (one model, BA)."),
     overlap: int = Opt(5, help="Sequence mode: match each frame with its next N."),
+    refine_distortion: bool = Opt(
+        False, help="Sequence mode: the final BA also refines lens distortion (not f, c)."
+    ),
     out: Path = Opt(None, "--out", "-o", help="Output folder."),
     rerun: Path = Opt(None, "--rerun", help="Save a rerun recording (.rrd)."),
     json_out: bool = json_opt(),
@@ -581,7 +584,7 @@ def reconstruct(
         baseline, term.parse_floats(attitude, "--attitude"),
         term.parse_floats(position, "--position"),
         check, settings.verbose, out, rerun, force, mode, overlap,
-        video_frames(start, end, every),
+        video_frames(start, end, every), refine_distortion,
     )  # fmt: skip
     with progress(json_out) as view:
         report = action(options, view)

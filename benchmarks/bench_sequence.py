@@ -1,7 +1,7 @@
 """Sequence model against pycolmap's incremental mapper on the KITTI chunk, in the same run.
 
     OPENBLAS_NUM_THREADS=1 python benchmarks/bench_sequence.py [--data DIR] [--out DIR]
-        [--first-octave -1|0]
+        [--first-octave -1|0] [--refine-distortion]
 
 Both run on one thread (BLAS, OpenCV and pycolmap), on the same images and the same fixed
 PINHOLE camera; pycolmap's SIFT starts at octave 0 (the protocol of the reference measurements;
@@ -46,6 +46,9 @@ def main() -> None:
     ap.add_argument(
         "--first-octave", type=int, choices=(-1, 0), default=-1, help="our SIFT's first octave"
     )
+    ap.add_argument(
+        "--refine-distortion", action="store_true", help="our global BA refines the distortion"
+    )
     args = ap.parse_args()
     scene = load_scene(args.data / args.scene)
     load_before = os.getloadavg()
@@ -53,6 +56,7 @@ def main() -> None:
         out = args.out or Path(tmp) / "out"
         opt = SequenceOptions(
             features=FeatureOptions(first_octave=args.first_octave),
+            refine_distortion=args.refine_distortion,
             check_pycolmap=True,
             out_dir=out,
             force=True,
@@ -64,6 +68,8 @@ def main() -> None:
     result = {
         "scene": args.scene,
         "first_octave": args.first_octave,
+        "refine_distortion": args.refine_distortion,
+        "refined_distortion": doc.get("refined_distortion"),
         "frames": doc["frames"],
         "registered": doc["registered"],
         "segments": len(doc["segments"]),

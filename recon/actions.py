@@ -52,6 +52,8 @@ class ReconstructOptions:
     mode: str = "pairs"
     overlap: int = 5  # sequence: match each frame with its next `overlap` frames
     video: Any = None  # a video scene: datasets.VideoFrames (start, end, every); None: all
+    # sequence: the global BA also refines the lens distortion (SequenceOptions)
+    refine_distortion: bool = False
 
     def __post_init__(self) -> None:
         for name in ("scene", "camera", "out_dir", "rerun_path"):
@@ -83,6 +85,9 @@ class ReconstructOptions:
         checks.boolean(self, "force")
         checks.one_of(self, "mode", ("pairs", "sequence"))
         checks.integer(self, "overlap", minimum=1)
+        checks.boolean(self, "refine_distortion")
+        if self.refine_distortion and self.mode != "sequence":
+            raise OptionsError("refine_distortion", "applies to the sequence mode only")
         if self.video is not None:
             from quadavoid.datasets.video import VideoFrames
 
@@ -316,6 +321,7 @@ def reconstruct_model(options: ReconstructOptions, progress: ProgressFn | None =
             rerun=options.rerun_path is not None,
             force=True,
             seed=options.two_view.seed,
+            refine_distortion=options.refine_distortion,
         )
         return reconstruct_sequence_model(scene, options=seq_options, progress=progress)
 

@@ -226,3 +226,16 @@ def test_sequence_with_no_registered_frame_says_why_and_exits_1(tmp_path):
     result = run(folder, "--camera", cam, "--mode", "sequence", "--out", out, "--force", "--json")
     assert_one_line_error(result, "no frame could be registered", 1)
     assert json.loads(result.stdout)["registered"] == 0
+
+
+def test_refine_distortion_is_for_the_sequence_mode(tmp_path):
+    folder = tmp_path / "two"
+    folder.mkdir()
+    import cv2
+
+    for i in range(2):
+        cv2.imwrite(str(folder / f"{i}.png"), np.full((120, 160), 128, np.uint8))
+    cam = tmp_path / "cam.yaml"
+    write_camera_yaml(cam, camera_from_kitti_calib_like(160, 120))
+    result = run(folder, "--camera", cam, "--refine-distortion", "--out", tmp_path / "o")
+    assert_one_line_error(result, "--refine-distortion applies to the sequence mode only")

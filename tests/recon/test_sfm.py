@@ -123,6 +123,8 @@ def test_existing_outputs_are_kept_without_force(corridor, tmp_path):
         ({"attitude_rad": (0.0, 0.0, 0.0)}, "attitude_rad"),
         ({"rerun": True}, "rerun"),
         ({"pycolmap_first_octave": 1}, "pycolmap_first_octave"),
+        ({"refine_distortion": 1}, "refine_distortion"),
+        ({"refine_distortion": True, "refine_intrinsics": True}, "refine_distortion"),
     ],
 )
 def test_options_name_the_field(kw, field):
@@ -157,3 +159,35 @@ def test_a_blank_frame_is_left_out_with_its_reason(corridor):
     status = doc["frame_status"][6]
     assert not status["registered"] and status["reason"]
     assert rep.metrics["ate_rmse_m"] < 2e-3 * rep.metrics["path_length_m"]
+
+
+@pytest.mark.slow
+def test_refine_distortion_finds_the_lens_the_calibration_missed(tmp_path):
+    """Frames rendered through a lens with k1 = −0.05 but given as a distortion-free camera:
+    the model bends (the scale drifts); refining the distortion in the global BA finds k1
+    and takes the trajectory back to the truth. Focal length and principal point stay."""
+    import dataclasses
+
+    datasets = pytest.importorskip("quadavoid.datasets")
+    from quadavoid.calib import Camera
+
+    world = datasets.load_world("empty")
+    cam = world.camera
+    lens = Camera(cam.K, np.array([-0.05, 0.0, 0.0, 0.0]), cam.width, cam.height)
+    folder = tmp_path / "lens"
+    datasets.synthesize(dataclasses.replace(world, camera=lens), folder, frames=16)
+    scene = datasets.load_scene(folder, camera=Camera(cam.K, np.zeros(0), cam.width, cam.height))
+    plain = reconstruct_sequence_model(scene, options=SequenceOptions())
+    refined = reconstruct_sequence_model(scene, options=SequenceOptions(refine_distortion=True))
+    assert plain.main.distortion is None and plain.to_dict()["refined_distortion"] is None
+    k1, k2, p1, p2 = refined.main.distortion
+    assert abs(k1 + 0.05) < 0.01 and max(abs(p1), abs(p2)) < 2e-3
+    assert refined.to_dict()["refined_distortion"] == [k1, k2, p1, p2]
+    m0, m1 = plain.metrics, refined.metrics
+    # measured: ATE 0.041 m -> 0.003 m, drift -3.0 % -> 0.1 %, k1 -0.052
+    assert m1["ate_rmse_m"] < 0.2 * m0["ate_rmse_m"]
+    assert abs(m1["scale_drift_pct"]) < abs(m0["scale_drift_pct"])
+    assert m1["rot_err_deg"]["median"] < 0.05  # rotations were right either way
+    sparse = refined.main.reconstruction.cameras[1]
+    assert sparse.model.name == "OPENCV"
+    np.testing.assert_allclose(sparse.params[:2], cam.K[[0, 1], [0, 1]])  # f kept

@@ -58,9 +58,10 @@ def test_kitti_chunk_faster_than_pycolmap(kitti_run):
 @pytest.mark.xfail(
     strict=True,
     reason=(
-        "the scale drifts by ~28 % through the turn of frames 20-45; the drift is the optimum of"
-        " the global BA (a BA started from the true poses returns to it), and pycolmap's mapper"
-        " drifts alike (+28 %)"
+        "with the calibration's distortion-free camera the scale drifts by ~28 % through the"
+        " turn of frames 20-45, as pycolmap's mapper does with the same camera (+28 %); refining"
+        " the residual lens distortion (refine_distortion, the next test) brings the ATE within"
+        " the bars but leaves ~5 % drift, over the 2 % bar"
     ),
 )
 def test_kitti_chunk_accuracy_beats_pycolmap(kitti_run):
@@ -69,6 +70,25 @@ def test_kitti_chunk_accuracy_beats_pycolmap(kitti_run):
     assert doc["ate_rmse_m"] <= 0.15
     assert doc["ate_rmse_m"] <= 0.5 * doc["pycolmap"]["ate_rmse_m"]
     assert abs(doc["scale_drift_pct"]) <= 2.0
+
+
+def test_kitti_chunk_with_refined_distortion_beats_pycolmap(kitti_run):
+    """KITTI's rectified frames keep a little radial distortion: refined in the global BA
+    (focal length and principal point fixed) it comes out at k1 ≈ +0.026, and the trajectory
+    is then within the issue's ATE bars (measured 0.086 m against pycolmap's 0.294 m, drift
+    5.2 %: the drift bar of 2 % is still not met)."""
+    scene, rep, _ = kitti_run
+    refined = reconstruct_sequence_model(
+        scene, options=SequenceOptions(num_threads=1, refine_distortion=True)
+    )
+    doc = refined.to_dict()
+    assert doc["registered"] == 60 and len(doc["segments"]) == 1
+    k1 = doc["refined_distortion"][0]
+    assert 0.01 < k1 < 0.04
+    assert doc["ate_rmse_m"] <= 0.15
+    assert doc["ate_rmse_m"] <= 0.5 * rep.to_dict()["pycolmap"]["ate_rmse_m"]
+    assert abs(doc["scale_drift_pct"]) < 0.5 * abs(rep.to_dict()["scale_drift_pct"])
+    assert doc["rot_err_deg"]["median"] <= 0.3
 
 
 def test_evo_ape_reproduces_our_ate(kitti_run, tmp_path):
