@@ -77,7 +77,7 @@ class SequenceOptions:
     # The global BA also refines the lens distortion, the focal length and principal point
     # staying the calibration's; a camera without distortion terms gets OpenCV's k1, k2, p1,
     # p2 from zero. On KITTI 07's "rectified" frames it finds k1 ≈ +0.02 (about 8 px at the
-    # corners) and the scale drift through the turn falls from 28 % to ~6 % (README).
+    # corners) and the scale drift through the turn falls from 28 % to ~5 % (README).
     refine_distortion: bool = False
     baseline_m: float | None = None  # metric distance between the initial pair's cameras
     num_threads: int = 1  # bundle adjustment threads (and pycolmap's, when checked)
