@@ -207,17 +207,23 @@ def test_help_has_examples():
     assert "COLMAP text model" in " ".join(result.stdout.split())
 
 
-def test_sequence_with_no_registered_frame_says_why_and_exits_1(tmp_path):
-    """Featureless frames: the report is written, the summary has no ATE to print, and the
-    command fails with the first frame's reason, in text and in --json alike."""
+def _gray_frames(tmp_path: Path, n: int) -> tuple[Path, Path]:
+    """A folder of ``n`` uniform gray 160 × 120 frames (no keypoints) and a camera.yaml."""
     import cv2
 
-    folder = tmp_path / "blank"
+    folder = tmp_path / "gray"
     folder.mkdir()
-    for i in range(4):
+    for i in range(n):
         cv2.imwrite(str(folder / f"{i}.png"), np.full((120, 160), 128, np.uint8))
     cam = tmp_path / "cam.yaml"
     write_camera_yaml(cam, camera_from_kitti_calib_like(160, 120))
+    return folder, cam
+
+
+def test_sequence_with_no_registered_frame_says_why_and_exits_1(tmp_path):
+    """Featureless frames: the report is written, the summary has no ATE to print, and the
+    command fails with the first frame's reason, in text and in --json alike."""
+    folder, cam = _gray_frames(tmp_path, 4)
     out = tmp_path / "out"
     result = run(folder, "--camera", cam, "--mode", "sequence", "--out", out)
     assert_one_line_error(result, "no frame could be registered; frame 0.png: no initial pair", 1)
@@ -229,13 +235,6 @@ def test_sequence_with_no_registered_frame_says_why_and_exits_1(tmp_path):
 
 
 def test_refine_distortion_is_for_the_sequence_mode(tmp_path):
-    folder = tmp_path / "two"
-    folder.mkdir()
-    import cv2
-
-    for i in range(2):
-        cv2.imwrite(str(folder / f"{i}.png"), np.full((120, 160), 128, np.uint8))
-    cam = tmp_path / "cam.yaml"
-    write_camera_yaml(cam, camera_from_kitti_calib_like(160, 120))
+    folder, cam = _gray_frames(tmp_path, 2)
     result = run(folder, "--camera", cam, "--refine-distortion", "--out", tmp_path / "o")
     assert_one_line_error(result, "--refine-distortion applies to the sequence mode only")
