@@ -76,9 +76,15 @@ class SequenceOptions:
     refine_intrinsics: bool = False  # global BA also refines focal length and distortion
     # The global BA also refines the lens distortion, the focal length and principal point
     # staying the calibration's; a camera without distortion terms gets OpenCV's k1, k2, p1,
-    # p2 from zero. On KITTI 07's "rectified" frames it finds k1 ≈ +0.02 (about 8 px at the
-    # corners) and the scale drift through the turn falls from 28 % to ~5 % (README).
+    # p2 from zero. On KITTI 07's "rectified" frames it finds k1 ≈ +0.03 (about 8 px at the
+    # corners) and the scale drift through the turn falls from 28 % to 1.5–4 % (README).
     refine_distortion: bool = False
+    # With refine_distortion, a global BA also refines the lens while the segment grows: once
+    # it has 6 frames, then each time it has grown by this factor (COLMAP's mapper runs its
+    # global BA at each 10 % of growth). A lens refined only at the end leaves the drift the
+    # mapper made with the wrong one (KITTI 07 at octave 0: 4.1 % against 1.5 %). 0: only at
+    # the end.
+    lens_ba_growth: float = 1.5
     baseline_m: float | None = None  # metric distance between the initial pair's cameras
     num_threads: int = 1  # bundle adjustment threads (and pycolmap's, when checked)
     seed: int = 0  # every RANSAC draws from streams derived from this seed
@@ -128,6 +134,9 @@ class SequenceOptions:
             raise OptionsError(
                 "refine_distortion", f"must be true or false, got {self.refine_distortion!r}"
             )
+        v = self.lens_ba_growth
+        if not (isinstance(v, int | float) and (v == 0 or v > 1) and np.isfinite(v)):
+            raise OptionsError("lens_ba_growth", f"must be 0 (off) or > 1, got {v}")
         if self.refine_distortion and self.refine_intrinsics:
             raise OptionsError(
                 "refine_distortion", "and refine_intrinsics refine the same terms: give one"
@@ -300,6 +309,9 @@ def _Rt(pose: Any) -> tuple[np.ndarray, np.ndarray]:
 # ------------------------------------------------------------------------------------------
 
 
+_LENS_BA_MIN_FRAMES = 6  # the first lens_ba waits for a segment this long
+
+
 class _SegmentMapper:
     """Grows one model from an initial pair; state mirrored in numpy for vectorized checks."""
 
@@ -332,6 +344,7 @@ class _SegmentMapper:
         self.linked = [np.zeros(len(f), bool) for f in ctx.features]
         self.status: dict[int, tuple[str, int]] = {}
         self.distortion: tuple[float, ...] | None = None  # refined by global_ba, if asked
+        self.next_lens_ba = _LENS_BA_MIN_FRAMES  # segment size of the next lens_ba
 
     # -- geometry helpers ----------------------------------------------------------------
     def _project(self, frames: np.ndarray, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -730,6 +743,27 @@ class _SegmentMapper:
         has = self.pid_of_track >= 0
         self.X[has] = s * (self.X[has] @ R.T + t)
 
+    def lens_ba(self) -> bool:
+        """With refine_distortion and lens_ba_growth: a global BA that refines the lens, when
+        the segment has grown enough since the last one (see SequenceOptions). Returns
+        whether it ran."""
+        opt = self.ctx.options
+        n = len(self.order)
+        if not (opt.refine_distortion and opt.lens_ba_growth) or n < self.next_lens_ba:
+            return False
+        self.next_lens_ba = max(n + 1, int(np.ceil(n * opt.lens_ba_growth)))
+        frames = sorted(self.order)
+        self._with_distortion_terms()
+        self._bundle_adjust(
+            frames,
+            const=[self.initial_pair[0]],
+            max_iterations=opt.global_ba_max_iterations,
+            refine_distortion=True,
+        )
+        self._adopt_distortion()
+        self._filter(frames)
+        return True
+
     def global_ba(self) -> None:
         opt = self.ctx.options
         frames = sorted(self.order)
@@ -976,6 +1010,7 @@ def reconstruct_sequence_model(
             mapper.extend(f)
             t_ba = time.perf_counter()
             mapper.local_ba()
+            mapper.lens_ba()
             times["bundle_adjustment"] += time.perf_counter() - t_ba
             reg_count += 1
             if progress is not None:

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from quadavoid.errors import OptionsError, OutputExistsError
+from quadavoid.recon import sfm
 from quadavoid.recon.sfm import SequenceOptions, reconstruct_sequence_model
 from quadavoid.recon.trajectory_io import read_tum
 
@@ -125,6 +126,9 @@ def test_existing_outputs_are_kept_without_force(corridor, tmp_path):
         ({"pycolmap_first_octave": 1}, "pycolmap_first_octave"),
         ({"refine_distortion": 1}, "refine_distortion"),
         ({"refine_distortion": True, "refine_intrinsics": True}, "refine_distortion"),
+        ({"lens_ba_growth": 1.0}, "lens_ba_growth"),
+        ({"lens_ba_growth": float("nan")}, "lens_ba_growth"),
+        ({"lens_ba_growth": "1.5"}, "lens_ba_growth"),
     ],
 )
 def test_options_name_the_field(kw, field):
@@ -162,7 +166,7 @@ def test_a_blank_frame_is_left_out_with_its_reason(corridor):
 
 
 @pytest.mark.slow
-def test_refine_distortion_finds_the_lens_the_calibration_missed(tmp_path):
+def test_refine_distortion_finds_the_lens_the_calibration_missed(tmp_path, monkeypatch):
     """Frames rendered through a lens with k1 = −0.05 but given as a distortion-free camera:
     the model bends (the scale drifts); refining the distortion in the global BA finds k1
     and takes the trajectory back to the truth. Focal length and principal point stay."""
@@ -178,6 +182,15 @@ def test_refine_distortion_finds_the_lens_the_calibration_missed(tmp_path):
     datasets.synthesize(dataclasses.replace(world, camera=lens), folder, frames=16)
     scene = datasets.load_scene(folder, camera=Camera(cam.K, np.zeros(0), cam.width, cam.height))
     plain = reconstruct_sequence_model(scene, options=SequenceOptions())
+    sizes = []  # the segment's size at each lens refinement while it grew
+    lens_ba = sfm._SegmentMapper.lens_ba
+
+    def spy(self):
+        ran = lens_ba(self)
+        sizes.extend([len(self.order)] if ran else [])
+        return ran
+
+    monkeypatch.setattr(sfm._SegmentMapper, "lens_ba", spy)
     refined = reconstruct_sequence_model(scene, options=SequenceOptions(refine_distortion=True))
     assert plain.main.distortion is None and plain.to_dict()["refined_distortion"] is None
     k1, k2, p1, p2 = refined.main.distortion
@@ -191,3 +204,5 @@ def test_refine_distortion_finds_the_lens_the_calibration_missed(tmp_path):
     sparse = refined.main.reconstruction.cameras[1]
     assert sparse.model.name == "OPENCV"
     np.testing.assert_allclose(sparse.params[:2], cam.K[[0, 1], [0, 1]])  # f kept
+    # the lens was refined while the map grew: at 6 frames, then at each 1.5x growth
+    assert sizes == [6, 9, 14]

@@ -73,13 +73,18 @@ def test_kitti_chunk_accuracy_beats_pycolmap(kitti_run):
 
 
 def test_kitti_chunk_with_refined_distortion_beats_pycolmap(kitti_run):
-    """KITTI's rectified frames keep a little radial distortion: refined in the global BA
-    (focal length and principal point fixed) it comes out at k1 ≈ +0.026, and the trajectory
-    is then within the issue's ATE bars (measured 0.086 m against pycolmap's 0.294 m, drift
-    5.2 %: the drift bar of 2 % is still not met)."""
+    """KITTI's rectified frames keep a little radial distortion. Refined while the map grows
+    (focal length and principal point fixed) it comes out at k1 ≈ +0.03, and with SIFT from
+    octave 0 (pycolmap's protocol here) the trajectory meets the issue's accuracy bars:
+    measured ATE 0.044 m against pycolmap's 0.294 m, drift 1.5 %."""
+    from quadavoid.recon.features import FeatureOptions
+
     scene, rep, _ = kitti_run
     refined = reconstruct_sequence_model(
-        scene, options=SequenceOptions(num_threads=1, refine_distortion=True)
+        scene,
+        options=SequenceOptions(
+            num_threads=1, refine_distortion=True, features=FeatureOptions(first_octave=0)
+        ),
     )
     doc = refined.to_dict()
     assert doc["registered"] == 60 and len(doc["segments"]) == 1
@@ -87,8 +92,25 @@ def test_kitti_chunk_with_refined_distortion_beats_pycolmap(kitti_run):
     assert 0.01 < k1 < 0.04
     assert doc["ate_rmse_m"] <= 0.15
     assert doc["ate_rmse_m"] <= 0.5 * rep.to_dict()["pycolmap"]["ate_rmse_m"]
-    assert abs(doc["scale_drift_pct"]) < 0.5 * abs(rep.to_dict()["scale_drift_pct"])
+    assert abs(doc["scale_drift_pct"]) <= 2.0
     assert doc["rot_err_deg"]["median"] <= 0.3
+
+
+def test_kitti_lens_refined_only_at_the_end_keeps_the_drift(kitti_run):
+    """The same run with the lens refined only in the final global BA (lens_ba_growth=0):
+    the mapper's drift made with the wrong lens stays (measured 4.1 % against 1.5 %)."""
+    from quadavoid.recon.features import FeatureOptions
+
+    scene, _, _ = kitti_run
+    opt = SequenceOptions(
+        num_threads=1,
+        refine_distortion=True,
+        lens_ba_growth=0,
+        features=FeatureOptions(first_octave=0),
+    )
+    doc = reconstruct_sequence_model(scene, options=opt).to_dict()
+    assert doc["registered"] == 60
+    assert abs(doc["scale_drift_pct"]) > 3.0
 
 
 def test_evo_ape_reproduces_our_ate(kitti_run, tmp_path):
