@@ -520,9 +520,11 @@ def fuzzy(
     "0000-0059 --out rec/\n\n  quadavoid reconstruct corridor/ --camera camera.yaml --frames 0:1"
     " --baseline 0.3 --attitude 0,0,45 --position 0,0,1.5 --out rec/\n\n"
     "  quadavoid reconstruct scene/ --frames all --step 5 --method paper --check pycolmap --json"
-    "\n\nOutputs in --out: reconstruction.json; per pair pairs/I_J/points.ply, points_base.ply"
-    " (Eq. 6) and a COLMAP text model. --mode sequence: sparse/, points.ply, trajectory.tum, "
-    "sequence.json. Exit code 0 when a pair (or frame) succeeded, 1 when none did, 2 on bad input.",
+    "\n\nA scene of 3 frames or more is one model (--mode sequence); --out gets sparse/ (COLMAP),"
+    " points.ply, trajectory.tum and sequence.json. --mode pairs (or --frames, --step): "
+    "independent two-view models; --out gets reconstruction.json and per pair pairs/I_J/"
+    "points.ply, points_base.ply (Eq. 6) and a COLMAP text model. Exit code 0 when a frame (or "
+    "pair) succeeded, 1 when none did, 2 on bad input.",
 )
 @cli_errors(
     {"scene": "SCENE", "out_dir": "--out", "rerun_path": "--rerun", "baseline_m": "--baseline",
@@ -551,19 +553,25 @@ def reconstruct(
     contrast_threshold: float = Opt(0.04, help="SIFT contrast threshold (OpenCV's)."),
     first_octave: int = Opt(-1, help="SIFT's first octave: -1 (upsampled) or 0 (~4× faster)."),
     check: str = Opt(None, help="'pycolmap': also run pycolmap and compare."),
-    mode: str = Opt("pairs", help="pairs (two-view models) or sequence (one model, BA)."),
+    mode: str = Opt(
+        "auto",
+        help="sequence (one model, BA), pairs (two-view models), or auto: sequence"
+        " for 3 frames or more unless --frames or --step choose pairs.",
+    ),
     overlap: int = Opt(5, help="Sequence mode: match each frame with its next N."),
     refine_distortion: bool = Opt(
-        False, help="Sequence mode: the final BA also refines lens distortion (not f, c)."
+        False,
+        help="Sequence mode: BA also refines the lens distortion as the map grows (not f, c).",
     ),
     out: Path = Opt(None, "--out", "-o", help="Output folder."),
     rerun: Path = Opt(None, "--rerun", help="Save a rerun recording (.rrd)."),
     json_out: bool = json_opt(),
     force: bool = force_opt(),
 ) -> None:
-    """Two-view reconstruction: SIFT, normalized 8-point + RANSAC, R and t, Eq. 4 points."""
+    """One model of a sequence (tracks, PnP, N-view Eq. 4, bundle adjustment), or two-view
+    models (SIFT, normalized 8-point + RANSAC, R and t, Eq. 4 points)."""
     from quadavoid.recon import FeatureOptions, TwoViewOptions
-    from quadavoid.recon.actions import ReconstructOptions
+    from quadavoid.recon.actions import ReconstructOptions, ReconstructReport
     from quadavoid.recon.actions import reconstruct as action
 
     if frames is not None and pairs is not None:
@@ -571,6 +579,8 @@ def reconstruct(
     flag, pairs = ("--frames", frames) if pairs is None else ("--pairs", pairs)
     if flag == "--pairs":
         sys.stderr.write("warning: --pairs is the old name of --frames and will go; use --frames\n")
+    if mode == "auto" and pairs is not None:
+        mode = "pairs"  # --frames, even "consecutive", asks for pairs
     pairs = pairs or "consecutive"
     chosen = None
     if pairs not in ("consecutive", "all"):
@@ -588,7 +598,7 @@ def reconstruct(
     )  # fmt: skip
     with progress(json_out) as view:
         report = action(options, view)
-    if mode == "sequence":
+    if not isinstance(report, ReconstructReport):  # the sequence mode's model
         doc = report.to_dict()
         ate = doc.get("ate_rmse_m")
         if json_out:

@@ -23,6 +23,7 @@ from quadavoid.recon.twoview import TwoViewOptions
 from quadavoid.reports import json_ready
 
 CHECKS = ("pycolmap",)  # reference libraries the results can be cross-checked against
+MODES = ("auto", "pairs", "sequence")
 
 
 @dataclass(frozen=True)
@@ -48,8 +49,10 @@ class ReconstructOptions:
     rerun_path: Path | None = None  # a rerun recording (.rrd); may lie inside out_dir
     force: bool = False  # replace existing outputs (out_dir as a whole)
     # "pairs": independent two-view models; "sequence": one model of the whole sequence
-    # (recon.sfm: tracks, registration, N-view triangulation, bundle adjustment).
-    mode: str = "pairs"
+    # (recon.sfm: tracks, registration, N-view triangulation, bundle adjustment); "auto": the
+    # sequence for 3 frames or more (or with refine_distortion), unless pairs, all_pairs or
+    # step choose pairs.
+    mode: str = "auto"
     overlap: int = 5  # sequence: match each frame with its next `overlap` frames
     video: Any = None  # a video scene: datasets.VideoFrames (start, end, every); None: all
     # sequence: the global BA also refines the lens distortion (SequenceOptions)
@@ -83,11 +86,14 @@ class ReconstructOptions:
             checks.one_of(self, "check", CHECKS)
         checks.boolean(self, "verbose")
         checks.boolean(self, "force")
-        checks.one_of(self, "mode", ("pairs", "sequence"))
+        checks.one_of(self, "mode", MODES)
         checks.integer(self, "overlap", minimum=1)
         checks.boolean(self, "refine_distortion")
-        if self.refine_distortion and self.mode != "sequence":
-            raise OptionsError("refine_distortion", "applies to the sequence mode only")
+        if self.refine_distortion and (
+            self.mode == "pairs" or (self.mode == "auto" and self.chooses_pairs)
+        ):
+            why = "" if self.mode == "pairs" else " (pairs or step choose the pairs mode)"
+            raise OptionsError("refine_distortion", "applies to the sequence mode only" + why)
         if self.video is not None:
             from quadavoid.datasets.video import VideoFrames
 
@@ -97,9 +103,19 @@ class ReconstructOptions:
             raise OptionsError("pairs", "apply to the pairs mode only (sequence uses every frame)")
         if self.mode == "sequence" and self.step != 1:
             raise OptionsError("step", "applies to the pairs mode only (sequence uses every frame)")
-        if self.mode == "sequence" and self.rerun_path is not None:
-            if self.out_dir is None or self.rerun_path != self.out_dir / "sequence.rrd":
-                raise OptionsError("rerun_path", "in sequence mode is out_dir/sequence.rrd")
+
+    @property
+    def chooses_pairs(self) -> bool:
+        """Whether options only the pairs mode has are given (they choose it under "auto")."""
+        return self.pairs is not None or self.all_pairs or self.step != 1
+
+    def mode_for(self, frames: int) -> str:
+        """The mode a scene of `frames` frames is reconstructed in."""
+        if self.mode != "auto":
+            return self.mode
+        if self.chooses_pairs:
+            return "pairs"
+        return "sequence" if frames >= 3 or self.refine_distortion else "pairs"
 
     @property
     def pairs_text(self) -> str:
@@ -183,8 +199,6 @@ def reconstruct(
     """
     from quadavoid.datasets import load_scene  # the recon library itself never reads datasets
 
-    if options.mode == "sequence":
-        return reconstruct_model(options, progress)
     out = options.out_dir
     # The output folder is built beside its target and published whole, so it must be free
     # (absent, or an empty folder) unless force replaces it; checked before any work.
@@ -203,6 +217,8 @@ def reconstruct(
 
         import_pycolmap(min_log_level=0 if options.verbose else 2)
     scene = load_scene(options.scene, camera=options.camera, video=options.video)
+    if options.mode_for(len(scene)) == "sequence":
+        return reconstruct_model(options, progress, scene=scene)
     pairs = frame_pairs(len(scene), options.pairs, options.step, options.all_pairs)
     poses = scene.poses
     attitude = None if options.attitude_deg is None else np.radians(options.attitude_deg)
@@ -295,20 +311,24 @@ def _floats(values: tuple[float, ...] | None) -> list[float] | None:
     return None if values is None else [float(v) for v in values]
 
 
-def reconstruct_model(options: ReconstructOptions, progress: ProgressFn | None = None) -> Any:
+def reconstruct_model(
+    options: ReconstructOptions, progress: ProgressFn | None = None, scene: Any = None
+) -> Any:
     """Sequence mode: one model of the whole sequence (:func:`recon.sfm.
     reconstruct_sequence_model`), its outputs in ``out_dir`` (sparse/, points.ply,
     trajectory.tum, sequence.json). Returns its :class:`~quadavoid.recon.sfm.SequenceModelReport`.
+    ``scene``: the scene already read from ``options`` (read here when None).
     """
     from quadavoid.datasets import load_scene
     from quadavoid.recon.sfm import SequenceOptions, reconstruct_sequence_model
 
-    scene = load_scene(options.scene, camera=options.camera, video=options.video)
+    if scene is None:
+        scene = load_scene(options.scene, camera=options.camera, video=options.video)
     attitude = None
     if options.attitude_deg is not None:
         attitude = tuple(float(a) for a in np.radians(options.attitude_deg))
 
-    def run(out_dir: Path | None) -> Any:
+    def run(out_dir: Path | None, rerun_path: Path | None) -> Any:
         seq_options = SequenceOptions(
             overlap=options.overlap,
             features=options.features,
@@ -318,18 +338,25 @@ def reconstruct_model(options: ReconstructOptions, progress: ProgressFn | None =
             position_m=options.position_m,
             check_pycolmap=options.check == "pycolmap",
             out_dir=out_dir,
-            rerun=options.rerun_path is not None,
+            rerun_path=rerun_path,
             force=True,
             seed=options.two_view.seed,
             refine_distortion=options.refine_distortion,
         )
         return reconstruct_sequence_model(scene, options=seq_options, progress=progress)
 
-    if options.out_dir is None:
-        return run(None)
+    out, rerun = options.out_dir, options.rerun_path
+    # A recording asked inside the output folder is written with it; one elsewhere must be free.
+    rel = None
+    if rerun is not None and out is not None and rerun.resolve().is_relative_to(out.resolve()):
+        rel = rerun.resolve().relative_to(out.resolve())
+    elif rerun is not None:
+        check_writable(rerun, force=options.force)
+    if out is None:
+        return run(None, rerun)
     # The folder is built beside its target and published whole, like the pairs mode's.
-    with staged_dir(options.out_dir, force=options.force) as staging:
-        report = run(staging)
+    with staged_dir(out, force=options.force) as staging:
+        report = run(staging, rerun if rel is None else staging / rel)
         prefix = str(staging)
         report.files = {
             k: str(options.out_dir) + v[len(prefix) :] if v.startswith(prefix) else v

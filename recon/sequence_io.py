@@ -86,13 +86,14 @@ def write_sequence_outputs(
     *,
     attitude_rad: tuple[float, float, float] | None = None,
     position_m: tuple[float, float, float] | None = None,
-    rerun: bool = False,
+    rerun: bool | str | os.PathLike[str] = False,
     camera: Any = None,
     image_bgr: Any = None,
     force: bool,
 ) -> dict[str, str]:
     """Write the files listed in the module docstring; returns name -> path. The report's
-    ``files`` is filled in and ``sequence.json`` written last."""
+    ``files`` is filled in and ``sequence.json`` written last. ``rerun``: True writes
+    ``sequence.rrd`` in the folder, a path writes the recording there."""
     out = check_outputs(out_dir, force=force)
     files: dict[str, str] = {}
     main = report.main
@@ -125,10 +126,9 @@ def write_sequence_outputs(
                     force=force,
                 )
             )
-        if rerun:
-            files["rerun"] = str(
-                write_sequence_rerun(out / "sequence.rrd", report, camera, image_bgr, force=force)
-            )
+        if rerun is not False:
+            path = out / "sequence.rrd" if rerun is True else Path(rerun)
+            files["rerun"] = str(write_sequence_rerun(path, report, camera, image_bgr, force=force))
     files["report"] = str(out / "sequence.json")
     report.files = files
     doc = report.to_dict()

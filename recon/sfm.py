@@ -47,6 +47,7 @@ from quadavoid.recon.tracks import (
     match_weak_frames,
 )
 from quadavoid.recon.twoview import TwoViewOptions, TwoViewResult, estimate_two_view
+from quadavoid.reports import json_ready
 
 Progress = Callable[[str, int, int], None]
 
@@ -100,7 +101,8 @@ class SequenceOptions:
     pycolmap_first_octave: int = 0
     rpe_delta_frames: int = 10  # RPE over frame pairs this far apart
     out_dir: Path | None = None  # where to write the outputs (none written when None)
-    rerun: bool = False  # also write out_dir/sequence.rrd
+    rerun: bool = False  # also write a rerun recording: out_dir/sequence.rrd, or rerun_path
+    rerun_path: Path | None = None  # where the recording goes instead (implies rerun)
     force: bool = False  # replace existing outputs
 
     def __post_init__(self) -> None:
@@ -155,8 +157,10 @@ class SequenceOptions:
                 raise OptionsError(name, f"must be three finite numbers, got {v}")
         if (self.attitude_rad is None) != (self.position_m is None):
             raise OptionsError("attitude_rad", "and position_m must be given together")
-        if self.rerun and self.out_dir is None:
-            raise OptionsError("rerun", "needs out_dir to write the recording to")
+        if self.rerun_path is not None and not isinstance(self.rerun_path, Path):
+            raise OptionsError("rerun_path", f"must be a Path or None, got {self.rerun_path!r}")
+        if self.rerun and self.out_dir is None and self.rerun_path is None:
+            raise OptionsError("rerun", "needs out_dir or rerun_path to write the recording to")
 
 
 @dataclass
@@ -273,7 +277,8 @@ class SequenceModelReport:
         if self.covariance is not None:
             out["camera_uncertainty"] = self.covariance.to_dict()
         out["files"] = dict(self.files)
-        return out
+        # A quantity that could not be computed (a degenerate camera's covariance) is null.
+        return json_ready(out)
 
 
 # ------------------------------------------------------------------------------------------
@@ -1072,11 +1077,16 @@ def reconstruct_sequence_model(
             report,
             attitude_rad=opt.attitude_rad,
             position_m=opt.position_m,
-            rerun=opt.rerun,
+            rerun=opt.rerun_path or opt.rerun,
             camera=cam,
             image_bgr=scene.image_bgr,
             force=opt.force,
         )
+    elif opt.rerun_path is not None and main is not None:
+        from quadavoid.recon.sequence_io import write_sequence_rerun
+
+        path = write_sequence_rerun(opt.rerun_path, report, cam, scene.image_bgr, force=opt.force)
+        report.files["rerun"] = str(path)
     return report
 
 

@@ -93,8 +93,11 @@ def test_shell_completion_completes_commands_and_options():
     assert set(_complete("quadavoid dataset ")) >= {"import", "synth", "fetch", "verify"}
     options = _complete("quadavoid reconstruct --fr")
     assert options == ["--frames"]  # not the hidden --pairs
-    shown = runner.invoke(app, ["--show-completion", "bash"])
-    assert shown.exit_code == 0 and "_QUADAVOID_COMPLETE=complete_bash" in shown.stdout
+    # prog_name given: click otherwise names the program after sys.argv[0], which under
+    # pytest-xdist can be empty (typer then fails an assertion)
+    shown = runner.invoke(app, ["--show-completion", "bash"], prog_name="quadavoid")
+    assert shown.exit_code == 0, (shown.output, repr(shown.exception))
+    assert "_QUADAVOID_COMPLETE=complete_bash" in shown.stdout
 
 
 def _all_commands(group, prefix=()):

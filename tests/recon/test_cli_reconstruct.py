@@ -114,7 +114,17 @@ def test_kitti_pair_json_and_all_outputs(dataset, tmp_path):
 @pytest.mark.data
 def test_plain_photo_folder_with_camera_yaml(photo_folder):
     folder, camera = photo_folder
-    result = run(folder, "--camera", camera, "--baseline", "0.6", "--method", "paper", "--json")
+    # three frames: one sequence model by default, its scale from --baseline
+    result = run(folder, "--camera", camera, "--baseline", "0.6", "--json")
+    assert result.exit_code == 0, result.stderr
+    doc = json.loads(result.stdout)
+    assert doc["registered"] == 3 and len(doc["segments"]) == 1
+    assert doc["segments"][0]["scale_source"] == "baseline_m"
+    assert doc["segments"][0]["scale_m"] == 0.6 and "ate_rmse_m" not in doc
+    result = run(
+        folder, "--camera", camera, "--mode", "pairs", "--baseline", "0.6", "--method", "paper",
+        "--json",
+    )  # fmt: skip
     assert result.exit_code == 0, result.stderr
     doc = json.loads(result.stdout)
     assert [p["status"] for p in doc["pairs"]] == ["ok", "ok"]
@@ -236,5 +246,40 @@ def test_sequence_with_no_registered_frame_says_why_and_exits_1(tmp_path):
 
 def test_refine_distortion_is_for_the_sequence_mode(tmp_path):
     folder, cam = _gray_frames(tmp_path, 2)
+    for pairs in (["--mode", "pairs"], ["--frames", "0:1"], ["--step", "2"]):
+        result = run(
+            folder, "--camera", cam, *pairs, "--refine-distortion", "--out", tmp_path / "p"
+        )
+        assert_one_line_error(result, "--refine-distortion applies to the sequence mode only")
+    # asked for without a mode, it chooses the sequence mode even for two frames
     result = run(folder, "--camera", cam, "--refine-distortion", "--out", tmp_path / "o")
-    assert_one_line_error(result, "--refine-distortion applies to the sequence mode only")
+    assert_one_line_error(result, "no frame could be registered", 1)
+    assert json.loads((tmp_path / "o" / "sequence.json").read_text())["frames"] == 2
+
+
+def test_three_frames_or_more_make_one_model_unless_pairs_are_asked_for(tmp_path):
+    """The default mode: a rendered corridor of 6 frames is one sequence model (its recording
+    may go anywhere); --frames (even "consecutive") or --step choose the two-view pairs."""
+    datasets = pytest.importorskip("quadavoid.datasets")
+    folder = tmp_path / "corridor"
+    datasets.synthesize(datasets.load_world("empty"), folder, frames=6)
+    out, rrd = tmp_path / "model", tmp_path / "elsewhere" / "growing.rrd"
+    result = run(folder, "--out", out, "--rerun", rrd, "--json")
+    assert result.exit_code == 0, result.stderr
+    doc = json.loads(result.stdout)
+    assert doc["registered"] == 6 and len(doc["segments"]) == 1
+    assert doc["ate_rmse_m"] < 1e-3 * doc["path_length_m"]  # measured 18 mm over 28 m
+    assert doc["files"]["rerun"] == str(rrd) and rrd.read_bytes()[:4] == b"RRF2"
+    assert json.loads((out / "sequence.json").read_text())["files"]["rerun"] == str(rrd)
+    assert not (out / "reconstruction.json").exists()
+    for pairs, count in ((["--frames", "consecutive"], 5), (["--step", "2"], 2)):
+        result = run(folder, *pairs, "--json")
+        assert result.exit_code == 0, result.stderr
+        assert len(json.loads(result.stdout)["pairs"]) == count
+    # a recording inside the output folder is published with it
+    result = run(folder, "--out", out, "--rerun", out / "rec.rrd", "--force")
+    assert result.exit_code == 0, result.stderr
+    assert (out / "rec.rrd").stat().st_size > 10_000 and (out / "sequence.json").exists()
+    # an existing recording elsewhere is kept, before any work
+    assert_one_line_error(run(folder, "--out", tmp_path / "m2", "--rerun", rrd), "already exists")
+    assert not (tmp_path / "m2").exists()

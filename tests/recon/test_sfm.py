@@ -123,6 +123,7 @@ def test_existing_outputs_are_kept_without_force(corridor, tmp_path):
         ({"max_reproj_error_px": 0.0}, "max_reproj_error_px"),
         ({"attitude_rad": (0.0, 0.0, 0.0)}, "attitude_rad"),
         ({"rerun": True}, "rerun"),
+        ({"rerun_path": "sequence.rrd"}, "rerun_path"),
         ({"pycolmap_first_octave": 1}, "pycolmap_first_octave"),
         ({"refine_distortion": 1}, "refine_distortion"),
         ({"refine_distortion": True, "refine_intrinsics": True}, "refine_distortion"),
