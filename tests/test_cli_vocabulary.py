@@ -93,10 +93,14 @@ def test_shell_completion_completes_commands_and_options():
     assert set(_complete("quadavoid dataset ")) >= {"import", "synth", "fetch", "verify"}
     options = _complete("quadavoid reconstruct --fr")
     assert options == ["--frames"]  # not the hidden --pairs
-    # prog_name given: click otherwise names the program after sys.argv[0], which under
-    # pytest-xdist can be empty (typer then fails an assertion)
-    shown = runner.invoke(app, ["--show-completion", "bash"], prog_name="quadavoid")
-    assert shown.exit_code == 0, (shown.output, repr(shown.exception))
+    # The shell named: by default typer detects it from the process tree (shellingham), which
+    # fails under some test runners' process trees; typer's own switch asks for the name.
+    env = dict(os.environ, _TYPER_COMPLETE_TEST_DISABLE_SHELL_DETECTION="1")
+    shown = subprocess.run(
+        [sys.executable, "-c", "from quadavoid.cli import main; main()", "--show-completion",
+         "bash"], env=env, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert shown.returncode == 0, shown.stderr
     assert "_QUADAVOID_COMPLETE=complete_bash" in shown.stdout
 
 

@@ -37,7 +37,9 @@ def test_ten_kitti_frames_record_in_at_most_3_mb(tmp_path, dataset):
 
     rrd = tmp_path / "kitti.rrd"
     root = dataset("kitti_odometry_07_frames0000-0059")
-    report = reconstruct(ReconstructOptions(root, rerun_path=rrd, video=VideoFrames(end=10)))
+    report = reconstruct(
+        ReconstructOptions(root, rerun_path=rrd, video=VideoFrames(end=10), mode="pairs")
+    )
     # every pair has a pose; KITTI's first ones are 'uncertain' (a homography explains the road)
     assert report.pairs_ok + report.summary["pairs_uncertain"] == 9
     assert rrd.stat().st_size <= 3_000_000  # raw frames made 12.5 MB
