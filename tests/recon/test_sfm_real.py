@@ -60,8 +60,9 @@ def test_kitti_chunk_faster_than_pycolmap(kitti_run):
     reason=(
         "with the calibration's distortion-free camera the scale drifts by ~28 % through the"
         " turn of frames 20-45, as pycolmap's mapper does with the same camera (+28 %); refining"
-        " the residual lens distortion (refine_distortion, the next test) brings the ATE within"
-        " the bars but leaves ~5 % drift, over the 2 % bar"
+        " the residual lens distortion (refine_distortion, opt-in: the issue keeps calibrated"
+        " intrinsics fixed by default) gives ATE 0.069 m but 3.6 % drift at octave -1, and"
+        " meets every bar at octave 0 (the next test), which costs templeRing's rotations"
     ),
 )
 def test_kitti_chunk_accuracy_beats_pycolmap(kitti_run):
