@@ -1,7 +1,7 @@
 """Sequence model against pycolmap's incremental mapper on the KITTI chunk, in the same run.
 
     OPENBLAS_NUM_THREADS=1 python benchmarks/bench_sequence.py [--data DIR] [--out DIR]
-        [--first-octave -1|0] [--refine-distortion]
+        [--first-octave -1|0] [--refine-distortion] [--pycolmap-refine-distortion]
 
 Both run on one thread (BLAS, OpenCV and pycolmap), on the same images and the same fixed
 PINHOLE camera; pycolmap's SIFT starts at octave 0 (the protocol of the reference measurements;
@@ -49,6 +49,12 @@ def main() -> None:
     ap.add_argument(
         "--refine-distortion", action="store_true", help="our global BA refines the distortion"
     )
+    ap.add_argument(
+        "--pycolmap-refine-distortion",
+        action="store_true",
+        help="also run pycolmap's mapper refining the same distortion terms (its extra"
+        " parameters), reported as pycolmap_refined_*",
+    )
     args = ap.parse_args()
     scene = load_scene(args.data / args.scene)
     load_before = os.getloadavg()
@@ -90,10 +96,40 @@ def main() -> None:
         "load_average_before": list(load_before),
         "load_average_after": list(os.getloadavg()),
     }
+    if args.pycolmap_refine_distortion:
+        result.update(_pycolmap_refined(scene))
     if result["ate_rmse_m"] is not None and pc.get("ate_rmse_m"):
         result["ate_ratio"] = result["ate_rmse_m"] / pc["ate_rmse_m"]
     result["speed_ratio"] = doc["wall_s"] / pc["wall_s"] if pc.get("wall_s") else None
     print(json.dumps(result), flush=True)
+
+
+def _pycolmap_refined(scene) -> dict:
+    """pycolmap's mapper with OPENCV k1, k2, p1, p2 refined from zero (f and c held), the
+    protocol otherwise unchanged (octave 0, sequential matching, one thread)."""
+    import numpy as np
+
+    from quadavoid.recon.colmap_mapper import run_incremental_mapper
+    from quadavoid.recon.sequence_metrics import trajectory_metrics
+
+    run = run_incremental_mapper(
+        [f.path for f in scene.frames], scene.camera, first_octave=0, refine_distortion=True
+    )
+    out = {
+        "pycolmap_refined_registered": len(run.T_world_from_cam),
+        "pycolmap_refined_wall_s": run.wall_s,
+        "pycolmap_refined_distortion": None
+        if run.reconstruction is None
+        else [float(v) for v in np.asarray(run.reconstruction.cameras[1].params)[4:]],
+    }
+    frames = sorted(run.T_world_from_cam)
+    if scene.poses is not None and len(frames) >= 3:
+        T = np.stack([run.T_world_from_cam[f] for f in frames])
+        m = trajectory_metrics(T, scene.poses[frames], 10)
+        out["pycolmap_refined_ate_rmse_m"] = m["ate_rmse_m"]
+        out["pycolmap_refined_scale_drift_pct"] = m["scale_drift_pct"]
+        out["pycolmap_refined_rot_err_deg_median"] = m["rot_err_deg"]["median"]
+    return out
 
 
 if __name__ == "__main__":

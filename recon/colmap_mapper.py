@@ -45,12 +45,16 @@ def run_incremental_mapper(
     overlap: int = 5,
     num_threads: int = 1,
     seed: int = 0,
+    refine_distortion: bool = False,
     workdir: str | os.PathLike[str] | None = None,
 ) -> MapperRun:
     """Run pycolmap's SIFT → sequential matching → incremental mapping on ``image_paths``.
 
     The images are linked (not copied) into a working folder under names that keep their
-    order, so that sequential matching pairs them in the sequence's order.
+    order, so that sequential matching pairs them in the sequence's order. ``camera``'s
+    focal length and principal point are held; with ``refine_distortion`` the camera is
+    OPENCV from zero distortion and COLMAP's bundle adjustments refine k1, k2, p1, p2 (as
+    ``SequenceOptions.refine_distortion`` does ours), else a fixed PINHOLE.
     """
     from quadavoid.deps import import_pycolmap
 
@@ -67,8 +71,8 @@ def run_incremental_mapper(
         db = root / "database.db"
         fx, fy, cx, cy = camera.fx, camera.fy, camera.cx + 0.5, camera.cy + 0.5  # COLMAP pixels
         reader = pc.ImageReaderOptions()
-        reader.camera_model = "PINHOLE"
-        reader.camera_params = f"{fx},{fy},{cx},{cy}"
+        reader.camera_model = "OPENCV" if refine_distortion else "PINHOLE"
+        reader.camera_params = f"{fx},{fy},{cx},{cy}" + (",0,0,0,0" if refine_distortion else "")
         ext = pc.FeatureExtractionOptions()
         ext.sift.first_octave = int(first_octave)
         ext.num_threads = num_threads
@@ -99,7 +103,7 @@ def run_incremental_mapper(
         inc.random_seed = int(seed)
         inc.ba_refine_focal_length = False
         inc.ba_refine_principal_point = False
-        inc.ba_refine_extra_params = False
+        inc.ba_refine_extra_params = bool(refine_distortion)
         sparse = root / "sparse"
         sparse.mkdir()
         tic = time.perf_counter()

@@ -207,3 +207,32 @@ def test_refine_distortion_finds_the_lens_the_calibration_missed(tmp_path, monke
     np.testing.assert_allclose(sparse.params[:2], cam.K[[0, 1], [0, 1]])  # f kept
     # the lens was refined while the map grew: at 6 frames, then at each 1.5x growth
     assert sizes == [6, 9, 14]
+
+
+@pytest.mark.slow
+def test_pycolmap_mapper_refines_the_same_lens_terms(tmp_path):
+    """The reference run with refine_distortion: an OPENCV camera from zero distortion whose
+    k1, k2, p1, p2 COLMAP refines, focal length and principal point (COLMAP's pixels) held.
+    On the k1 = −0.05 corridor it finds k1 ≈ −0.041 (measured; ours −0.052)."""
+    import dataclasses
+
+    datasets = pytest.importorskip("quadavoid.datasets")
+    from quadavoid.calib import Camera
+    from quadavoid.recon.colmap_mapper import run_incremental_mapper
+
+    world = datasets.load_world("empty")
+    cam = world.camera
+    lens = Camera(cam.K, np.array([-0.05, 0.0, 0.0, 0.0]), cam.width, cam.height)
+    folder = tmp_path / "lens"
+    datasets.synthesize(dataclasses.replace(world, camera=lens), folder, frames=16)
+    plain = Camera(cam.K, np.zeros(0), cam.width, cam.height)
+    scene = datasets.load_scene(folder, camera=plain)
+    paths = [f.path for f in scene.frames]
+    run = run_incremental_mapper(paths, plain, refine_distortion=True, workdir=tmp_path)
+    assert len(run.T_world_from_cam) == 16
+    colmap = run.reconstruction.cameras[1]
+    assert colmap.model.name == "OPENCV"
+    np.testing.assert_allclose(colmap.params[:4], [cam.fx, cam.fy, cam.cx + 0.5, cam.cy + 0.5])
+    assert -0.06 < colmap.params[4] < -0.03
+    fixed = run_incremental_mapper(paths, plain, workdir=tmp_path).reconstruction.cameras[1]
+    assert fixed.model.name == "PINHOLE"
