@@ -67,6 +67,9 @@ def as_gray(image: np.ndarray) -> np.ndarray:
     return img
 
 
+_UPSAMPLE_SHIFT_PX = 0.25  # OpenCV SIFT's keypoints minus the true positions (docstring below)
+
+
 def extract_features(image: np.ndarray, options: FeatureOptions | None = None) -> Features:
     """OpenCV SIFT keypoints and descriptors of one image (compute once per frame, reuse).
 
@@ -75,6 +78,13 @@ def extract_features(image: np.ndarray, options: FeatureOptions | None = None) -
     full-resolution grid, and the half image loses only what lies above half its Nyquist
     frequency, which the σ = 1.6 px base blur of octave 0 removes anyway (gain at 0.25
     cycles/px: exp(-2π²σ²f²) = 0.04). Keypoints are mapped back to full-resolution pixels.
+
+    OpenCV doubles the image with a plain 2× resize (pixel centres x -> 2x + 0.5) but halves
+    the keypoints' coordinates back (2x -> x): every keypoint comes out 0.25 px right of and
+    below where it is, measured on blobs at known positions (a test). That shift is taken off
+    here. (OpenCV's ``enable_precise_upscale`` removes it too, but its resampling detects a
+    different set of keypoints, measured worse: pair confidences on the rendered corridor fell
+    under 0.5, one KITTI pair failed at octave 0, the templeRing flights collided.)
     """
     opt = options or FeatureOptions()
     gray = as_gray(image)
@@ -91,7 +101,7 @@ def extract_features(image: np.ndarray, options: FeatureOptions | None = None) -
     kps, desc = sift.detectAndCompute(gray, None)
     if desc is None or len(kps) == 0:
         return Features(np.zeros((0, 2)), np.zeros((0, 128), np.float32), np.zeros(0))
-    pts = np.array([k.pt for k in kps], dtype=np.float64)
+    pts = np.array([k.pt for k in kps], dtype=np.float64) - _UPSAMPLE_SHIFT_PX
     sizes = np.array([k.size for k in kps], dtype=np.float64)
     if scale != 1.0:
         # half-image pixel i covers full pixels 2i and 2i+1: centre 2i + 0.5

@@ -33,6 +33,27 @@ def test_shifted_image_matches_the_shift():
     assert good.mean() > 0.98
 
 
+@pytest.mark.parametrize("first_octave", [-1, 0])
+def test_keypoints_sit_on_blobs_at_known_positions(first_octave):
+    """Absolute positions, in OpenCV's pixel convention (pixel centres at integers): Gaussian
+    blobs at random sub-pixel centres. OpenCV's default 2× upsampling would put the keypoints
+    0.25 px right and below (0.5 px through octave 0's half image): a principal-point error
+    that no relative (shift, scale) test can see."""
+    rng = np.random.default_rng(7)
+    yy, xx = np.mgrid[0:240, 0:320].astype(np.float64)
+    offsets = []
+    for _ in range(12):
+        cx, cy, s = rng.uniform(60, 260), rng.uniform(60, 180), rng.uniform(3.0, 6.0)
+        blob = 60 + 150 * np.exp(-((xx - cx) ** 2 + (yy - cy) ** 2) / (2 * s * s))
+        f = extract_features(blob.astype(np.uint8), FeatureOptions(first_octave=first_octave))
+        if len(f):  # a blob of the smallest size may fall under octave 0's scales
+            k = np.argmin(np.linalg.norm(f.keypoints - [cx, cy], axis=1))
+            offsets.append(f.keypoints[k] - [cx, cy])
+    assert len(offsets) >= 8
+    bias = np.mean(offsets, axis=0)
+    assert np.all(np.abs(bias) < 0.05), bias  # measured: within 0.005 px
+
+
 def test_first_octave_0_keypoints_are_in_full_resolution_pixels():
     # The same texture at twice the resolution, detected from its octave 0 (half image inside
     # OpenCV's octave -1), must give the original's octave -1 keypoints at 2x + 0.5 (the pixel
