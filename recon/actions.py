@@ -92,7 +92,7 @@ class ReconstructOptions:
         if self.refine_distortion and (
             self.mode == "pairs" or (self.mode == "auto" and self.chooses_pairs)
         ):
-            why = "" if self.mode == "pairs" else " (pairs or step choose the pairs mode)"
+            why = "" if self.mode == "pairs" else " (choosing pairs or a step asks for pairs)"
             raise OptionsError("refine_distortion", "applies to the sequence mode only" + why)
         if self.video is not None:
             from quadavoid.datasets.video import VideoFrames

@@ -166,11 +166,9 @@ def test_a_blank_frame_is_left_out_with_its_reason(corridor):
     assert rep.metrics["ate_rmse_m"] < 2e-3 * rep.metrics["path_length_m"]
 
 
-@pytest.mark.slow
-def test_refine_distortion_finds_the_lens_the_calibration_missed(tmp_path, monkeypatch):
-    """Frames rendered through a lens with k1 = −0.05 but given as a distortion-free camera:
-    the model bends (the scale drifts); refining the distortion in the global BA finds k1
-    and takes the trajectory back to the truth. Focal length and principal point stay."""
+def _corridor_through_a_lens(tmp_path):
+    """16 frames of the empty corridor rendered through a k1 = −0.05 lens, read with the same
+    camera but no distortion; returns the scene and the world's (true) camera."""
     import dataclasses
 
     datasets = pytest.importorskip("quadavoid.datasets")
@@ -181,7 +179,16 @@ def test_refine_distortion_finds_the_lens_the_calibration_missed(tmp_path, monke
     lens = Camera(cam.K, np.array([-0.05, 0.0, 0.0, 0.0]), cam.width, cam.height)
     folder = tmp_path / "lens"
     datasets.synthesize(dataclasses.replace(world, camera=lens), folder, frames=16)
-    scene = datasets.load_scene(folder, camera=Camera(cam.K, np.zeros(0), cam.width, cam.height))
+    plain = Camera(cam.K, np.zeros(0), cam.width, cam.height)
+    return datasets.load_scene(folder, camera=plain), cam
+
+
+@pytest.mark.slow
+def test_refine_distortion_finds_the_lens_the_calibration_missed(tmp_path, monkeypatch):
+    """Frames rendered through a lens with k1 = −0.05 but given as a distortion-free camera:
+    the model bends (the scale drifts); refining the distortion in the global BA finds k1
+    and takes the trajectory back to the truth. Focal length and principal point stay."""
+    scene, cam = _corridor_through_a_lens(tmp_path)
     plain = reconstruct_sequence_model(scene, options=SequenceOptions())
     sizes = []  # the segment's size at each lens refinement while it grew
     lens_ba = sfm._SegmentMapper.lens_ba
@@ -214,19 +221,10 @@ def test_pycolmap_mapper_refines_the_same_lens_terms(tmp_path):
     """The reference run with refine_distortion: an OPENCV camera from zero distortion whose
     k1, k2, p1, p2 COLMAP refines, focal length and principal point (COLMAP's pixels) held.
     On the k1 = −0.05 corridor it finds k1 ≈ −0.041 (measured; ours −0.052)."""
-    import dataclasses
-
-    datasets = pytest.importorskip("quadavoid.datasets")
-    from quadavoid.calib import Camera
     from quadavoid.recon.colmap_mapper import run_incremental_mapper
 
-    world = datasets.load_world("empty")
-    cam = world.camera
-    lens = Camera(cam.K, np.array([-0.05, 0.0, 0.0, 0.0]), cam.width, cam.height)
-    folder = tmp_path / "lens"
-    datasets.synthesize(dataclasses.replace(world, camera=lens), folder, frames=16)
-    plain = Camera(cam.K, np.zeros(0), cam.width, cam.height)
-    scene = datasets.load_scene(folder, camera=plain)
+    scene, cam = _corridor_through_a_lens(tmp_path)
+    plain = scene.camera
     paths = [f.path for f in scene.frames]
     run = run_incremental_mapper(paths, plain, refine_distortion=True, workdir=tmp_path)
     assert len(run.T_world_from_cam) == 16
