@@ -218,7 +218,7 @@ def reconstruct(
         import_pycolmap(min_log_level=0 if options.verbose else 2)
     scene = load_scene(options.scene, camera=options.camera, video=options.video)
     if options.mode_for(len(scene)) == "sequence":
-        return reconstruct_model(options, progress, scene=scene)
+        return _reconstruct_model(options, scene, progress)
     pairs = frame_pairs(len(scene), options.pairs, options.step, options.all_pairs)
     poses = scene.poses
     attitude = None if options.attitude_deg is None else np.radians(options.attitude_deg)
@@ -311,19 +311,14 @@ def _floats(values: tuple[float, ...] | None) -> list[float] | None:
     return None if values is None else [float(v) for v in values]
 
 
-def reconstruct_model(
-    options: ReconstructOptions, progress: ProgressFn | None = None, scene: Any = None
-) -> Any:
-    """Sequence mode: one model of the whole sequence (:func:`recon.sfm.
-    reconstruct_sequence_model`), its outputs in ``out_dir`` (sparse/, points.ply,
-    trajectory.tum, sequence.json). Returns its :class:`~quadavoid.recon.sfm.SequenceModelReport`.
-    ``scene``: the scene already read from ``options`` (read here when None).
+def _reconstruct_model(options: ReconstructOptions, scene: Any, progress: ProgressFn | None) -> Any:
+    """Sequence mode of :func:`reconstruct` (its output checks done, ``scene`` read): one
+    model of the whole sequence (:func:`recon.sfm.reconstruct_sequence_model`), its outputs in
+    ``out_dir`` (sparse/, points.ply, trajectory.tum, sequence.json). Returns its
+    :class:`~quadavoid.recon.sfm.SequenceModelReport`.
     """
-    from quadavoid.datasets import load_scene
     from quadavoid.recon.sfm import SequenceOptions, reconstruct_sequence_model
 
-    if scene is None:
-        scene = load_scene(options.scene, camera=options.camera, video=options.video)
     attitude = None
     if options.attitude_deg is not None:
         attitude = tuple(float(a) for a in np.radians(options.attitude_deg))
@@ -346,12 +341,11 @@ def reconstruct_model(
         return reconstruct_sequence_model(scene, options=seq_options, progress=progress)
 
     out, rerun = options.out_dir, options.rerun_path
-    # A recording asked inside the output folder is written with it; one elsewhere must be free.
+    # A recording asked inside the output folder is written with it (one elsewhere was checked
+    # free by reconstruct).
     rel = None
     if rerun is not None and out is not None and rerun.resolve().is_relative_to(out.resolve()):
         rel = rerun.resolve().relative_to(out.resolve())
-    elif rerun is not None:
-        check_writable(rerun, force=options.force)
     if out is None:
         return run(None, rerun)
     # The folder is built beside its target and published whole, like the pairs mode's.
