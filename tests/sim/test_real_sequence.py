@@ -1,13 +1,16 @@
 """Flights through real sequence models, judged against the judge set the vehicle never saw.
 
 The models are reconstructed once and kept in pytest's cache (``.pytest_cache``): the first
-run takes minutes (KITTI's 60 frames), later runs read the COLMAP model back.
+run takes minutes (KITTI's 60 frames), later runs read the COLMAP model back. The cache is keyed
+on the code that builds a model, so a change to it rebuilds the model rather than testing the
+old one.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import fcntl
+import hashlib
 import math
 import os
 import tempfile
@@ -27,15 +30,34 @@ TEMPLE_FRAMES = 16  # the first 16 views of the ring (115° of it)
 TEMPLE_SCALE = 40.0  # the 0.16 m temple becomes 6.4 m tall, the ring 22 m in radius
 
 
+def _model_code_key(frames: int | None) -> str:
+    """A digest of everything that shapes a cached model: the package's top-level modules and
+    its calib/, recon/ and datasets/ code, the frame count, and the versions of OpenCV (SIFT)
+    and pycolmap (the bundle adjuster)."""
+    import cv2
+
+    from quadavoid.deps import import_pycolmap
+
+    root = Path(__file__).resolve().parents[2]
+    sources = [*root.glob("*.py")]
+    for package in ("calib", "recon", "datasets"):
+        sources += root.joinpath(package).rglob("*.py")
+    h = hashlib.sha256(f"{frames} {cv2.__version__} {import_pycolmap().__version__}".encode())
+    for path in sorted(sources):
+        h.update(str(path.relative_to(root)).encode() + b"\0" + path.read_bytes())
+    return h.hexdigest()[:12]
+
+
 def _cached_model(request, name: str, dataset_dir: Path, frames: int | None = None) -> Path:
     from quadavoid.datasets.readers import load_scene
     from quadavoid.recon.sfm import SequenceOptions, reconstruct_sequence_model
 
+    key = f"{name}-{_model_code_key(frames)}"
     cache = getattr(request.config, "cache", None)  # absent under -p no:cacheprovider
     if cache is not None:
-        folder = Path(cache.mkdir(f"real_model_{name}"))
+        folder = Path(cache.mkdir(f"real_model_{key}"))
     else:
-        folder = Path(tempfile.gettempdir()) / f"quadavoid-tests-{os.getuid()}" / name
+        folder = Path(tempfile.gettempdir()) / f"quadavoid-tests-{os.getuid()}" / key
         folder.mkdir(parents=True, exist_ok=True)
     # pytest-xdist workers share the folder: the first one reconstructs, the others wait.
     with open(folder.parent / f".{folder.name}.lock", "w") as lock:
