@@ -224,9 +224,9 @@ class PointMemory:
 
     Points from frames within ``memory_s`` are kept together (a frame sees only part of an
     obstacle) while vision has succeeded within ``hold_s``; past that, points still in the field
-    of view are dropped (they must be seen again), while points now outside it (beside or
-    behind the camera as it turns: they cannot be re-observed) are kept for
-    ``out_of_view_memory_s``.
+    of view of the frame and of its keyframe are dropped (they must be seen again), while points
+    outside either (beside or behind the camera as it turns: they cannot be triangulated again)
+    are kept for ``out_of_view_memory_s``.
     """
 
     def __init__(self, options: LoopOptions, camera: Camera, accumulates: bool):
@@ -252,10 +252,13 @@ class PointMemory:
             if horizon < t - ti <= o.out_of_view_memory_s and len(p)
         ]
         if old and frame.T_world_from_cam is not None:
-            # One field-of-view test for every older frame's points at once.
-            seen, _ = in_view(
-                np.concatenate([p for _, p in old]), frame.T_world_from_cam, self.camera, 0.1
-            )
+            # One field-of-view test for every older frame's points at once. A point can be
+            # seen again only where both views of the triangulation see it: one the keyframe
+            # did not see (beside the vehicle before a turn) is kept as out of view.
+            pts = np.concatenate([p for _, p in old])
+            seen, _ = in_view(pts, frame.T_world_from_cam, self.camera, 0.1)
+            if frame.T_world_from_key is not None:
+                seen &= in_view(pts, frame.T_world_from_key, self.camera, 0.1)[0]
             splits = np.cumsum([len(p) for _, p in old])[:-1]
             for (ti, p), s in zip(old, np.split(seen, splits), strict=True):
                 if not s.all():

@@ -68,6 +68,9 @@ class VisionFrame:
     # False: a frame between two geometry frames (render vision's ``geometry_every``): it was
     # seen and tracked, and is ok, but carries no new estimate; the loop keeps what it has.
     estimated: bool = True
+    # (4, 4) the odometry's pose of the keyframe, the other view the points are triangulated
+    # from; None without one. Only what both views see can be confirmed (or refuted) here.
+    T_world_from_key: np.ndarray | None = None
 
 
 def body_pose(state: np.ndarray) -> np.ndarray:
@@ -252,14 +255,19 @@ class PointsVision:
                 t, np.zeros((0, 3)), False, "no keyframe far enough back", shown, None, T_est
             )
         seen0, pix0, T0_est, att0, _ = key
-        both = np.flatnonzero(seen & seen0)
-        if both.size == 0:
+
+        def frame(points=None, ok=False, reason="") -> VisionFrame:
+            pts = np.zeros((0, 3)) if points is None else points
+            return VisionFrame(t, pts, ok, reason, shown, None, T_est, T_world_from_key=T0_est)
+
+        if not seen.any():
             # No obstacle keypoint in view: a valid observation of a clear path.
-            return VisionFrame(t, np.zeros((0, 3)), True, "", shown, None, T_est)
+            return frame(ok=True)
+        both = np.flatnonzero(seen & seen0)
+        # Keypoints in view that the keyframe did not see (after a sharp turn it looked
+        # elsewhere) cannot be triangulated: the frame fails; it is no evidence of a clear way.
         if both.size < self.min_points:
-            return VisionFrame(
-                t, np.zeros((0, 3)), False, f"{both.size} matches", shown, None, T_est
-            )
+            return frame(reason=f"{both.size} matches")
         # Camera 1 = the keyframe: x2 = R x1 + t from the odometry's two pose estimates.
         T21 = invert_pose(T_est) @ T0_est
         cam = self.camera
@@ -277,11 +285,9 @@ class PointsVision:
         )
         keep = (X1[:, 2] > 0.2) & (z2 > 0.2) & (X1[:, 2] < 40.0) & (angle >= self.min_angle)
         if keep.sum() < self.min_points:
-            return VisionFrame(
-                t, np.zeros((0, 3)), False, "too few well-triangulated points", shown, None, T_est
-            )
+            return frame(reason="too few well-triangulated points")
         pts = points_in_base_from_cam(X1[keep], att0, T0_est[:3, 3])  # Eq. 6
-        return VisionFrame(t, pts, True, "", shown, None, T_est)
+        return frame(pts, ok=True)
 
 
 def _keyframe(history: list, position: np.ndarray, min_baseline: float):
@@ -523,12 +529,18 @@ class RenderVision:
         _trim(self._history, position_est, self.min_baseline_m)
         self._since_geometry += 1
 
+        T_key = None
+        if key is not None:
+            _, _, att0, pos0 = key
+            T_key = world_from_cam(pose_matrix(rotation_from_euler(*att0), pos0))
+
         def frame(points=None, ok=False, reason="", errors=None, estimated=True) -> VisionFrame:
             pts = np.zeros((0, 3)) if points is None else points
             shown = self.pairs.shown(obs)
             return VisionFrame(
-                t, pts, ok, reason, shown, image, T_est, lap.times, lap.cpu, errors, estimated
-            )
+                t, pts, ok, reason, shown, image, T_est, lap.times, lap.cpu, errors, estimated,
+                T_key,
+            )  # fmt: skip
 
         if key is None:
             return frame(reason="no keyframe far enough back")

@@ -21,6 +21,7 @@ from quadavoid.sim.vision import (
     RenderVisionOptions,
     VisionFrame,
     body_pose,
+    in_view,
     segment_hits_prism,
     visible,
 )
@@ -195,6 +196,53 @@ def test_memory_keeps_points_out_of_view_longer(demo):
     np.testing.assert_array_equal(memory.update(1.5, lost), abeam)
     np.testing.assert_array_equal(memory.update(4.9, lost), abeam)
     assert len(memory.update(5.1, lost)) == 0
+
+
+def test_memory_keeps_points_the_keyframe_did_not_see(demo):
+    # After a turn: the camera looks along +x, its keyframe looked 30° to the left. A point at
+    # 15° is in both views (it can be triangulated again: past hold_s it must be); one at -30°
+    # is in the camera's view only, so no frame pair can see it again and it is kept as out of
+    # view.
+    def pose(heading):
+        state = np.zeros(16)
+        state[0:3] = [0.0, 0.0, 3.0]
+        state[8] = yaw_from_heading(heading)
+        return world_from_cam(body_pose(state))
+
+    T, T_key = pose(0.0), pose(math.radians(30.0))
+    both_views = np.array([[6 * math.cos(math.radians(15)), 6 * math.sin(math.radians(15)), 3.0]])
+    camera_only = np.array([[6 * math.cos(math.radians(-30)), 6 * math.sin(math.radians(-30)), 3]])
+    assert in_view(camera_only, T, demo.camera)[0].all()
+    assert not in_view(camera_only, T_key, demo.camera)[0].any()
+    memory = PointMemory(LoopOptions(), demo.camera, accumulates=True)
+    seen = VisionFrame(0.0, np.vstack([both_views, camera_only]), True, "", None, None, T,
+                       T_world_from_key=T_key)  # fmt: skip
+    assert len(memory.update(0.0, seen)) == 2
+    lost = VisionFrame(1.5, np.zeros((0, 3)), False, "lost", None, None, T, T_world_from_key=T_key)
+    np.testing.assert_array_equal(memory.update(1.5, lost), camera_only)
+    # Without a keyframe pose (vision that has none) the camera's view alone decides.
+    memory = PointMemory(LoopOptions(), demo.camera, accumulates=True)
+    memory.update(0.0, seen)
+    no_key = VisionFrame(1.5, np.zeros((0, 3)), False, "lost", None, None, T)
+    assert len(memory.update(1.5, no_key)) == 0
+
+
+def test_points_vision_after_a_turn_fails_rather_than_reports_a_clear_way(demo):
+    # The keyframe looked away from the box; the camera, 1.2 m on and turned, looks at it. Its
+    # keypoints have no match in the keyframe: no depth, so no evidence that the way is clear.
+    vision = PointsVision(demo, seed=3, pixel_sigma=0.0, dropout=0.0)
+    diagonal = np.array([1.0, 1.0, 0.0]) / np.sqrt(2)
+    state = np.zeros(16)
+    state[0:3] = [1.0, 1.0, 3.0]
+    state[8] = yaw_from_heading(-0.75 * math.pi)
+    key = vision.observe(0.0, state)
+    assert len(key.pixels) == 0  # the keyframe saw no keypoint
+    state[0:3] += 1.2 * diagonal
+    state[8] = yaw_from_heading(0.25 * math.pi)
+    frame = vision.observe(0.1, state)
+    assert len(frame.pixels) > 10  # the box is in view
+    assert not frame.ok and frame.reason == "0 matches"
+    np.testing.assert_allclose(frame.T_world_from_key, key.T_world_from_cam)
 
 
 @pytest.mark.parametrize("noisy_odometry", [False, True])
