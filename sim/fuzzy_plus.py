@@ -57,6 +57,13 @@ each one buys (all off is the paper's controller with its side hysteresis, ``fuz
   as the goal, does too, the vehicle flies to the goal. The zone's 2 m corridor holds an
   obstacle beside the goal, and the turn away from it can carry the vehicle past a goal it
   was about to reach (``Params.reach_tol`` is 0.1 m) and round again.
+* ``look`` — fly only where the camera looks. Flying to the goal, the simulator heads
+  straight for it while the yaw swings round; after a turn away from an obstacle the camera
+  can point 90° or more off the way flown, so the vehicle flies at cruise through space it has
+  not seen (or has forgotten). While the goal's bearing is more than ``look_deg`` off the
+  optical axis, the vehicle is instead steered to that bearing at ``look_speed_mps``: it turns
+  to look first, moving slowly along its optical axis (the simulator's heading mode). Not
+  within ``look_min_m`` of the goal, where its bearing is ill-defined.
 """
 
 from __future__ import annotations
@@ -88,6 +95,7 @@ SWITCHES = (
     "path_check",
     "brake",
     "approach",
+    "look",
 )  # all on by default
 # path_check flies its candidate headings this many at a time, nearest first.
 _PATH_BATCH = 8
@@ -105,6 +113,7 @@ class FuzzyPlusOptions:
     path_check: bool = True
     brake: bool = True
     approach: bool = True
+    look: bool = True
     # The paper controller's side hysteresis and corridor (sim.controllers.FuzzyOptions).
     commit_release_s: float = 1.0
     switch_margin_deg: float = 10.0
@@ -145,6 +154,14 @@ class FuzzyPlusOptions:
     brake_tau_s: float = 0.4
     # approach: within this of the goal (horizontally), the final approach is tried.
     approach_m: float = 6.0
+    # look: the goal's bearing may be this far off the optical axis before the vehicle turns
+    # to look (inside the half field of view of the cameras flown: 38–41°), and the speed it
+    # turns at (the slowest braking speed).
+    look_deg: float = 30.0
+    look_speed_mps: float = 0.375
+    # look: not within this of the goal (horizontally), where the bearing is ill-defined and
+    # the simulator freezes the yaw set-point (Gains.capture_radius).
+    look_min_m: float = 1.0
 
     def __post_init__(self) -> None:
         for name in SWITCHES:
@@ -153,7 +170,8 @@ class FuzzyPlusOptions:
         for name in (
             "corridor_half_width_m", "turn_radius_m", "slab_below_m", "slab_above_m",
             "cruise_speed_mps", "path_horizon_s", "path_step_deg", "path_band_m",
-            "path_straight_m", "brake_tau_s", "approach_m",
+            "path_straight_m", "brake_tau_s", "approach_m", "look_deg", "look_speed_mps",
+            "look_min_m",
         ):  # fmt: skip
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
@@ -475,17 +493,35 @@ class FuzzyPlusController:
             return Decision(FLY_TO_TARGET, None)
         decision = self._decide(t, state, points)
         if not self.options.path_check:
-            return decision
+            return self._look(decision, position, heading)
         bearing = math.atan2(self.goal[1] - position[1], self.goal[0] - position[0])
         desired = bearing if decision.heading is None else decision.heading
         side = {"turn_left": "left", "turn_right": "right"}.get(decision.name)
         checked = self._checked_heading(pts, position, heading, desired, side, state[3:5])
         if checked is None:
-            return decision
+            return self._look(decision, position, heading)
         flown, speed = checked
         # Named as the section 4 turns are: by the side of R→T the vehicle is sent to.
         name = "turn_left" if wrap_angle(flown - bearing) >= 0 else "turn_right"
         return Decision(name, flown, decision.d, decision.theta, decision.zone, speed=speed)
+
+    def _look(self, decision, position: np.ndarray, heading: float):
+        """``look``: a flight to the goal whose bearing is more than ``look_deg`` off the
+        optical axis becomes a slow turn to that bearing (named by its side of the axis)."""
+        o = self.options
+        if not o.look or decision.heading is not None:
+            return decision
+        if np.hypot(*(self.goal[:2] - position[:2])) <= o.look_min_m:
+            return decision
+        bearing = math.atan2(self.goal[1] - position[1], self.goal[0] - position[0])
+        off = wrap_angle(bearing - heading)
+        if abs(off) <= math.radians(o.look_deg):
+            return decision
+        from quadavoid.sim.controllers import Decision
+
+        name = "turn_left" if off > 0 else "turn_right"
+        return Decision(name, bearing, decision.d, decision.theta, decision.zone,
+                        speed=o.look_speed_mps)  # fmt: skip
 
     def _decide(self, t: float, state: np.ndarray, points: np.ndarray):
         from quadavoid.sim.controllers import FLY_TO_TARGET, Decision

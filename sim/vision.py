@@ -219,6 +219,11 @@ class PointsVision:
         # also drop them, but it drops near points first: the odometry's centimetres of
         # position error are pixels at 1–2 m.
         min_angle_deg: float = 1.0,
+        # Keypoints the keyframe did not see are triangulated against the earliest remembered
+        # frame that saw them, at least this far back (m); min_angle still guards their depth.
+        # Without it, after a turn the view ahead has no depth until the vehicle has flown
+        # min_baseline in the new direction. ≥ min_baseline turns it off.
+        track_baseline: float = 0.3,
         odometry: Odometry | None = None,
     ):
         self.world = world
@@ -234,6 +239,7 @@ class PointsVision:
         self.min_points = min_points
         self.min_baseline = min_baseline
         self.min_angle = np.radians(min_angle_deg)
+        self.track_baseline = track_baseline
         self.odometry = odometry or Odometry(np.random.default_rng(seed + 1))
         self._history: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
 
@@ -254,7 +260,7 @@ class PointsVision:
             return VisionFrame(
                 t, np.zeros((0, 3)), False, "no keyframe far enough back", shown, None, T_est
             )
-        seen0, pix0, T0_est, att0, _ = key
+        seen0, T0_est = key[0], key[2]
 
         def frame(points=None, ok=False, reason="") -> VisionFrame:
             pts = np.zeros((0, 3)) if points is None else points
@@ -263,16 +269,41 @@ class PointsVision:
         if not seen.any():
             # No obstacle keypoint in view: a valid observation of a clear path.
             return frame(ok=True)
-        both = np.flatnonzero(seen & seen0)
-        # Keypoints in view that the keyframe did not see (after a sharp turn it looked
-        # elsewhere) cannot be triangulated: the frame fails; it is no evidence of a clear way.
-        if both.size < self.min_points:
-            return frame(reason=f"{both.size} matches")
-        # Camera 1 = the keyframe: x2 = R x1 + t from the odometry's two pose estimates.
+        # Each keypoint in view is triangulated against the keyframe when it saw it; one the
+        # keyframe did not see (it came into view on a turn) against the earliest remembered
+        # frame that did, at least track_baseline back, as a tracker triangulates a track
+        # from its first sighting. None of them: the frame fails, and says nothing of the way.
+        groups = [(key, np.flatnonzero(seen & seen0))]
+        rest = seen & ~seen0
+        if self.track_baseline < self.min_baseline:
+            for entry in self._history[:-1]:  # oldest first: the longest baselines
+                if entry is key or not rest.any():
+                    continue
+                if np.linalg.norm(position_est - entry[-1]) < self.track_baseline:
+                    break
+                take = rest & entry[0]
+                groups.append((entry, np.flatnonzero(take)))
+                rest &= ~take
+        matched = sum(idx.size for _, idx in groups)
+        if matched < self.min_points:
+            return frame(reason=f"{matched} matches")
+        pts = [self._triangulate(entry, idx, noisy, T_est) for entry, idx in groups if idx.size]
+        pts = np.concatenate(pts)
+        if len(pts) < self.min_points:
+            return frame(reason="too few well-triangulated points")
+        return frame(pts, ok=True)
+
+    def _triangulate(
+        self, entry: tuple, idx: np.ndarray, noisy: np.ndarray, T_est: np.ndarray
+    ) -> np.ndarray:
+        """Eq. 4 for keypoints ``idx`` between an earlier frame ``entry`` (camera 1) and this
+        one, then Eq. 6: the well-triangulated points (M, 3) in the base frame."""
+        _, pix0, T0_est, att0, _ = entry
+        # Camera 1 = the earlier frame: x2 = R x1 + t from the odometry's two pose estimates.
         T21 = invert_pose(T_est) @ T0_est
         cam = self.camera
-        x1 = cam.undistort_pixels(pix0[both])
-        x2 = cam.undistort_pixels(noisy[both])
+        x1 = cam.undistort_pixels(pix0[idx])
+        x2 = cam.undistort_pixels(noisy[idx])
         M1 = projection_from_KRt(cam.K, np.eye(3), np.zeros(3))
         M2 = projection_from_KRt(cam.K, T21[:3, :3], T21[:3, 3])
         X1 = triangulate_linear(M1, M2, x1, x2)  # Eq. 4, camera-1 frame
@@ -284,10 +315,7 @@ class PointsVision:
             ray_angles(cam.K, R21, x1, x2),
         )
         keep = (X1[:, 2] > 0.2) & (z2 > 0.2) & (X1[:, 2] < 40.0) & (angle >= self.min_angle)
-        if keep.sum() < self.min_points:
-            return frame(reason="too few well-triangulated points")
-        pts = points_in_base_from_cam(X1[keep], att0, T0_est[:3, 3])  # Eq. 6
-        return frame(pts, ok=True)
+        return points_in_base_from_cam(X1[keep], att0, T0_est[:3, 3])  # Eq. 6
 
 
 def _keyframe(history: list, position: np.ndarray, min_baseline: float):

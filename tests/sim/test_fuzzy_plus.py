@@ -13,7 +13,7 @@ from quadavoid.avoidance import CompiledEngine
 from quadavoid.errors import OptionsError
 from quadavoid.frames import wrap_angle, yaw_from_heading
 from quadavoid.sim.controllers import FuzzyController
-from quadavoid.sim.fuzzy_plus import FuzzyPlusController, FuzzyPlusOptions, flown_paths
+from quadavoid.sim.fuzzy_plus import SWITCHES, FuzzyPlusController, FuzzyPlusOptions, flown_paths
 
 from .test_controllers import box
 
@@ -353,3 +353,34 @@ def test_approach_flies_the_path_only_as_far_as_the_goal():
     ctl = FuzzyPlusController(NEAR_GOAL, FULL)
     tree, need = ctl._path_points(wall, state()[0:3])
     assert ctl._path_clearance(tree, state()[0:3], 0.0, np.array([0.0]))[0] < need
+
+
+# look: fly only where the camera looks. The goal 10 m ahead along x; the camera turned away.
+@pytest.mark.parametrize("heading_deg, turns", [(0.0, False), (25.0, False), (90.0, True),
+                                                (-150.0, True)])  # fmt: skip
+def test_look_turns_to_the_goal_before_flying_to_it(heading_deg, turns):
+    d = FuzzyPlusController(GOAL, FULL).decide(0.0, state(heading_deg), np.zeros((0, 3)))
+    if not turns:  # within look_deg (30°): the simulator flies to the goal
+        assert d.name == "fly_to_target" and d.heading is None and d.speed is None
+        return
+    # A slow turn to the goal's bearing (0°), named by the side of the optical axis it lies on.
+    assert d.heading == pytest.approx(0.0) and d.speed == FULL.look_speed_mps
+    assert d.name == ("turn_right" if heading_deg > 0 else "turn_left")
+    off = FuzzyPlusController(GOAL, replace(FULL, look=False))
+    assert off.decide(0.0, state(heading_deg), np.zeros((0, 3))).heading is None
+    # Within look_min_m of the goal its bearing is ill-defined: no turn.
+    near = state(heading_deg)
+    near[0:2] = GOAL[0:2] - [0.5, 0.0]
+    assert FuzzyPlusController(GOAL, FULL).decide(0.0, near, np.zeros((0, 3))).heading is None
+
+
+def test_look_is_a_switch_and_leaves_the_approach_alone():
+    assert "look" in SWITCHES and FULL.look
+    paper = FuzzyPlusController(GOAL, FULL.only()).decide(0.0, state(90.0), np.zeros((0, 3)))
+    assert paper.name == "fly_to_target" and paper.heading is None
+    # The final approach has checked the turn onto the line to the goal: it is flown as is.
+    d = FuzzyPlusController(NEAR_GOAL, FULL).decide(0.0, state(60.0), np.zeros((0, 3)))
+    assert d.name == "fly_to_target" and d.heading is None
+    for name in ("look_deg", "look_speed_mps", "look_min_m"):
+        with pytest.raises(OptionsError, match=name):
+            FuzzyPlusOptions(**{name: -1.0})

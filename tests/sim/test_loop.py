@@ -245,6 +245,31 @@ def test_points_vision_after_a_turn_fails_rather_than_reports_a_clear_way(demo):
     np.testing.assert_allclose(frame.T_world_from_key, key.T_world_from_cam)
 
 
+@pytest.mark.parametrize("track_baseline", [0.3, 1.0])
+def test_points_vision_triangulates_from_a_keypoints_first_sighting(demo, track_baseline):
+    # The keyframe (1.1 m back) looked away from the box; the frame 0.8 m back, already turned,
+    # saw it. Its keypoints are triangulated against that frame (exactly, on exact pixels and
+    # poses), unless track_baseline (≥ min_baseline: off) asks for the keyframe alone.
+    exact = Odometry(np.random.default_rng(0), 0.0, 0.0, 0.0)
+    vision = PointsVision(demo, seed=3, pixel_sigma=0.0, dropout=0.0, odometry=exact,
+                          track_baseline=track_baseline)  # fmt: skip
+    diagonal = np.array([1.0, 1.0, 0.0]) / np.sqrt(2)
+    across = np.array([1.0, -1.0, 0.0]) / np.sqrt(2)  # for parallax on the box ahead
+    state = np.zeros(16)
+    state[0:3] = [1.0, 1.0, 3.0]
+    state[8] = yaw_from_heading(-0.75 * math.pi)
+    vision.observe(0.0, state)
+    state[8] = yaw_from_heading(0.25 * math.pi)
+    for k, (ahead, side) in enumerate(((0.5, 0.0), (0.9, 0.7))):
+        state[0:3] = np.array([1.0, 1.0, 3.0]) + ahead * diagonal + side * across
+        frame = vision.observe(0.1 * (k + 1), state)
+    if track_baseline >= vision.min_baseline:
+        assert not frame.ok and frame.reason == "0 matches"
+        return
+    assert frame.ok and len(frame.points_in_base) > 10, frame.reason
+    assert np.abs(demo.obstacles[0].signed_distance(frame.points_in_base)).max() < 1e-9
+
+
 @pytest.mark.parametrize("noisy_odometry", [False, True])
 def test_points_vision_triangulates_the_box(demo, noisy_odometry):
     odometry = None if noisy_odometry else Odometry(np.random.default_rng(0), 0.0, 0.0, 0.0)

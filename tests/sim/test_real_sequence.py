@@ -163,7 +163,8 @@ def test_kitti_start_frames_fly_without_judge_collision(kitti_scene, start_frame
 def test_kitti_real_campaign_meets_the_bars(kitti_scene):
     """The real campaign of the README: 30 missions whose straight line the judge blocks.
     fuzzy-plus reaches ≥ 95 % with no collision against the judge and judge clearance p5
-    ≥ 0.3 m; the straight line collides in ≥ 80 % (measured: 29/30, none, 0.53 m; 30/30)."""
+    ≥ 0.3 m; the straight line collides in ≥ 80 % (measured on today's model: 30/30, none,
+    0.46 m; 30/30)."""
     from quadavoid.sim.real_campaign import run_real_campaign
 
     r = run_real_campaign(kitti_scene, 30, controllers=("fuzzy-plus", "none"))
