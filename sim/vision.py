@@ -277,10 +277,10 @@ class PointsVision:
         rest = seen & ~seen0
         if self.track_baseline < self.min_baseline:
             for entry in self._history[:-1]:  # oldest first: the longest baselines
-                if entry is key or not rest.any():
-                    continue
-                if np.linalg.norm(position_est - entry[-1]) < self.track_baseline:
+                if not rest.any():
                     break
+                if entry is key or np.linalg.norm(position_est - entry[-1]) < self.track_baseline:
+                    continue
                 take = rest & entry[0]
                 groups.append((entry, np.flatnonzero(take)))
                 rest &= ~take

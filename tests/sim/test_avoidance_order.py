@@ -26,14 +26,16 @@ def test_fuzzy_plus_gets_through_where_the_straight_line_collides(distribution):
 
 
 @pytest.mark.slow
-def test_on_a_dense_scene_only_fuzzy_plus_gets_through():
+def test_on_a_dense_scene_fuzzy_plus_gets_through_where_fuzzy_and_the_field_hit():
     """Dense scene 4 (seed 0): obstacles beside one another with a narrow gap. fuzzy-plus
-    reaches clear of every obstacle; the paper's fuzzy, VFH+ and the potential field hit one
-    (the 40-scene campaign in the README's table: fuzzy-plus collided in none of them)."""
+    reaches clear of every obstacle; the paper's fuzzy and the potential field hit one (the
+    40-scene campaign in the README's table: fuzzy-plus collided in none of them). VFH+ hit one
+    too until points vision triangulated keypoints from their first sighting; now it reaches,
+    0.97 m clear."""
     scene = scene_drawer(0, "dense")(4)
     plus = fly_task(scene, "fuzzy-plus", "points")
     assert plus["success"] and not plus["collision"] and plus["min_clearance_m"] > 0.5, plus
-    for other in ("fuzzy", "vfh", "potential"):
+    for other in ("fuzzy", "potential"):
         flight = fly_task(scene, other, "points")
         assert flight["collision"] and not flight["success"], (other, flight["status"])
 

@@ -42,12 +42,14 @@ def test_fuzzy_plus_flies_formerly_colliding_scenes_clear(index):
     assert _clearance(world, flight.flight.positions) > RADIUS_M
 
 
-# The paper's controller on two of them, recorded before the change: status, closest approach
-# and path length.
+# The paper's controller on two of them: status, closest approach and path length, recorded
+# before the path check and recorded again when points vision began to triangulate a keypoint
+# from its first sighting (PointsVision.track_baseline; 661: path 33.928 m before, 825:
+# clearance 1.826 m, path 33.802 m). fuzzy-plus's additions leave it as it is.
 @pytest.mark.slow
 @pytest.mark.parametrize(
     ("index", "reached", "clearance", "path_m"),
-    [(661, True, 0.0, 33.9281), (825, True, 1.8262, 33.8023)],
+    [(661, True, 0.0, 32.5820), (825, True, 1.8228, 33.8038)],
 )
 def test_fuzzy_is_unchanged(index, reached, clearance, path_m):
     world, flight = _fly(index, "fuzzy")
