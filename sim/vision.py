@@ -73,6 +73,12 @@ class VisionFrame:
     T_world_from_key: np.ndarray | None = None
 
 
+def _camera_pose(attitude: np.ndarray, position: np.ndarray) -> np.ndarray:
+    """``T_world_from_cam`` (4, 4) of the camera on a body at an odometry estimate (attitude
+    (3,) Euler angles, position (3,))."""
+    return world_from_cam(pose_matrix(rotation_from_euler(*attitude), position))
+
+
 def body_pose(state: np.ndarray) -> np.ndarray:
     """``T_world_from_body`` (4, 4) of a simulator state (16,)."""
     return pose_matrix(rotation_from_euler(*state[6:9]), state[0:3])
@@ -251,7 +257,7 @@ class PointsVision:
             seen &= ~self.hidden(self.points, seen, pixels, T_true)
         seen &= self.rng.random(len(seen)) >= self.dropout
         noisy = pixels + self.rng.normal(0.0, self.pixel_sigma, pixels.shape)
-        T_est = world_from_cam(pose_matrix(rotation_from_euler(*attitude_est), position_est))
+        T_est = _camera_pose(attitude_est, position_est)
         key = _keyframe(self._history, position_est, self.min_baseline)
         self._history.append((seen, noisy, T_est, attitude_est, position_est))
         _trim(self._history, position_est, self.min_baseline)
@@ -287,8 +293,9 @@ class PointsVision:
         matched = sum(idx.size for _, idx in groups)
         if matched < self.min_points:
             return frame(reason=f"{matched} matches")
-        pts = [self._triangulate(entry, idx, noisy, T_est) for entry, idx in groups if idx.size]
-        pts = np.concatenate(pts)
+        pts = np.concatenate(
+            [self._triangulate(entry, idx, noisy, T_est) for entry, idx in groups if idx.size]
+        )
         if len(pts) < self.min_points:
             return frame(reason="too few well-triangulated points")
         return frame(pts, ok=True)
@@ -550,17 +557,14 @@ class RenderVision:
         image = rendering.image
         lap("render")
         obs, _ = self.pairs.frame(image, lap)
-        T_est = world_from_cam(pose_matrix(rotation_from_euler(*attitude_est), position_est))
+        T_est = _camera_pose(attitude_est, position_est)
         key = _keyframe(self._history, position_est, self.min_baseline_m)
         depth = rendering if measure else None  # its true depth, read where points are found
         self._history.append((obs, depth, attitude_est, position_est))
         _trim(self._history, position_est, self.min_baseline_m)
         self._since_geometry += 1
 
-        T_key = None
-        if key is not None:
-            _, _, att0, pos0 = key
-            T_key = world_from_cam(pose_matrix(rotation_from_euler(*att0), pos0))
+        T_key = None if key is None else _camera_pose(key[2], key[3])
 
         def frame(points=None, ok=False, reason="", errors=None, estimated=True) -> VisionFrame:
             pts = np.zeros((0, 3)) if points is None else points
