@@ -357,7 +357,12 @@ class RenderVisionOptions:
     features: FeatureOptions = field(default_factory=FeatureOptions)  # sift mode's SIFT
     tracker: TrackerOptions = field(default_factory=TrackerOptions)  # klt mode's tracker
     method: str = "refined"  # recon.TwoViewOptions.method
-    min_baseline_m: float = 0.6  # a frame is paired with the latest one this far behind [m]
+    # A frame is paired with the latest one this far behind [m], as points vision's keyframe.
+    # Parallax, so depth precision, grows with the baseline; a shorter one leaves the vehicle
+    # without depth for less time after a turn. Measured on the default scenes, seed 0
+    # (README): the paper's fuzzy 96/100 at 1.0 m against 93/100 at 0.6 m (clearance p5
+    # 0.37 m against 0.09 m), 27/30 at 1.5 m; the potential field 83/100 against 79/100.
+    min_baseline_m: float = 1.0
     # The pair's pure-rotation test (recon.TwoViewOptions.check_rotation): the keyframe rule
     # already puts the two cameras min_baseline_m apart by the odometry, so it is off.
     check_rotation: bool = False

@@ -80,7 +80,11 @@ def test_demo_with_rendered_vision_meets_the_bars(correspondences):
             assert f["success"] and not f["collision"], f
             assert f["path_length_m"] <= 1.3 * f["straight_line_m"]
         assert np.median([f["min_clearance_m"] for f in flights]) >= 0.5
-    assert s["vision_failures"] < 0.2 * s["vision_frames"]
+    # Vision fails on few frames once a keyframe is 1 m back (before it, a frame cannot be
+    # paired; after it, the failures are poses refused as uncertain in the turns).
+    after = [f for f in lf.log.frames if f.reason != "no keyframe far enough back"]
+    assert sum(not f.ok for f in after) < 0.2 * len(after)
+    assert len(after) > 0.9 * s["vision_frames"]
     # The loop's points against the renderer's true depth (odometry scale included): measured
     # median 1.5 % either way.
     estimated = [f for f in lf.log.frames if f.ok and f.estimated]
@@ -379,9 +383,9 @@ def test_render_vision_runs_geometry_on_one_frame_in_geometry_every(every):
     from quadavoid.sim.vision import RenderVision
 
     options = RenderVisionOptions(geometry_every=every, measure_depth=True, near_range_m=100.0)
-    frames = _frames_towards_the_box(RenderVision(load_world("demo"), options=options), 14)
+    frames = _frames_towards_the_box(RenderVision(load_world("demo"), options=options), 17)
     paired = [f for f in frames if f.reason != "no keyframe far enough back"]
-    assert 8 <= len(paired) <= 10 and all(f.ok for f in paired)  # a keyframe 0.6 m back
+    assert 8 <= len(paired) <= 10 and all(f.ok for f in paired)  # a keyframe 1.0 m back
     assert [k for k, f in enumerate(paired) if f.estimated] == list(range(0, len(paired), every))
     for f in paired:
         if not f.estimated:  # tracked only: no points, no depth measured
@@ -401,7 +405,7 @@ def test_render_vision_runs_geometry_on_one_frame_in_clear_geometry_every_while_
     # (measured): none within 0.1 m (the way is clear: one frame in three), some within
     # 100 m (geometry on every frame).
     options = RenderVisionOptions(clear_geometry_every=3, near_range_m=near_range_m)
-    frames = _frames_towards_the_box(RenderVision(load_world("demo"), options=options), 14)
+    frames = _frames_towards_the_box(RenderVision(load_world("demo"), options=options), 17)
     paired = [f for f in frames if f.reason != "no keyframe far enough back"]
     assert 8 <= len(paired) <= 10 and all(f.ok for f in paired)
     every = 3 if near_range_m < 1.0 else 1
