@@ -67,11 +67,16 @@ FILES = ("flights.csv", "summary.json", "campaign.png")
 
 
 def fly_task(
-    scene: CampaignScene, controller: str, vision: str, drop_uncertain: bool = True
+    scene: CampaignScene,
+    controller: str,
+    vision: str,
+    drop_uncertain: bool = True,
+    render: RenderVisionOptions | None = None,
 ) -> dict[str, Any]:
     """Fly one scene with one controller (a :data:`~quadavoid.sim.controllers.CONTROLLERS`
     name); a row of ``flights.csv``. ``drop_uncertain``: render vision's
-    :attr:`~quadavoid.sim.vision.RenderVisionOptions.drop_uncertain`."""
+    :attr:`~quadavoid.sim.vision.RenderVisionOptions.drop_uncertain`; ``render``: all of render
+    vision's options instead (``drop_uncertain`` is then theirs)."""
     tic = time.perf_counter()
     world = scene.world(textures=vision == "render")  # only rendered vision needs textures
     options = LoopOptions(
@@ -80,7 +85,7 @@ def fly_task(
         seed=scene.seed,
         pixel_sigma=scene.pixel_sigma,
         dropout=scene.dropout,
-        render=RenderVisionOptions(drop_uncertain=drop_uncertain),
+        render=render or RenderVisionOptions(drop_uncertain=drop_uncertain),
     )
     wind = Wind.gusts(sigma=scene.gust_sigma, seed=scene.seed) if scene.gust_sigma > 0 else None
     s = fly_world(world, options, wind=wind).summary()

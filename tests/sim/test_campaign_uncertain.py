@@ -1,4 +1,4 @@
-"""The campaign's drop_uncertain option: validated, carried to render vision, recorded."""
+"""Render vision's options in campaigns: drop_uncertain validated, carried, recorded."""
 
 from __future__ import annotations
 
@@ -27,3 +27,25 @@ def test_the_choice_is_a_campaign_parameter_and_old_files_meant_dropping():
     old = drop.to_dict()
     del old["drop_uncertain"]  # campaign.json written before the option existed
     assert CampaignParams.from_dict(old) == drop
+
+
+@pytest.mark.parametrize("render", [None, "options"])
+def test_fly_task_carries_render_vision_options(monkeypatch, render):
+    from quadavoid.datasets.campaign import scene_drawer
+    from quadavoid.sim import campaign
+    from quadavoid.sim.vision import RenderVisionOptions
+
+    seen = []
+
+    def fake_fly_world(world, options, wind=None):
+        seen.append(options.render)
+        raise RuntimeError("flown")
+
+    monkeypatch.setattr(campaign, "fly_world", fake_fly_world)
+    given = RenderVisionOptions(min_baseline_m=0.6, drop_uncertain=False)
+    with pytest.raises(RuntimeError, match="flown"):
+        campaign.fly_task(
+            scene_drawer(0, "default")(0), "none", "render", True, given if render else None
+        )
+    # all of the given options, or the defaults with drop_uncertain as asked
+    assert seen == [given if render else RenderVisionOptions(drop_uncertain=True)]
