@@ -9,7 +9,7 @@ Each variant is a ``+``-joined list of ``RenderVisionOptions`` fields (``tracker
 
 Per variant: successes, the failing scenes, the clearance's 5th percentile and median, the
 flights' CPU. One JSON line per flight as it finishes (``--flights``), the summary as the last
-stdout line. This is how the README's table of render-vision variants was measured.
+stdout line. The README's rows for the keyframe's baseline were measured this way.
 """
 
 from __future__ import annotations

@@ -70,6 +70,17 @@ def test_small_campaign_meets_the_scaled_bars(small):
     assert c["fuzzy"]["success_rate"] >= c["potential"]["success_rate"] - 1 / 12
 
 
+@pytest.mark.slow
+def test_render_campaign_of_30_scenes_meets_the_success_bar():
+    # Issue 18's bar: the paper's fuzzy with rendered vision (the real image pipeline) reaches
+    # the goal in >= 96 % of the 30 seed-0 scenes, i.e. 29. Measured 29/30 (scene 25 collides);
+    # with render vision's keyframe 0.6 m back instead of 1 m it was 26/30 (21, 25, 26, 28).
+    camp = run_campaign(30, seed=0, vision="render", workers=2, controllers=("fuzzy",))
+    fuzzy = camp.summary["controllers"]["fuzzy"]
+    assert fuzzy["success_rate"] >= 0.96, fuzzy["failed_scenes"]
+    assert fuzzy["collision_rate"] <= 1 / 30
+
+
 def test_campaign_cli_writes_csv_summary_and_plot(tmp_path):
     result = CliRunner().invoke(
         app,
