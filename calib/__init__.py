@@ -20,6 +20,7 @@ from quadavoid.calib.calibrate import (
 from quadavoid.calib.camera import (
     CalibrationError,
     Camera,
+    ImageSizeUnknown,
     camera_from_kitti_calib,
     camera_from_middlebury_par,
     read_camera_yaml,
@@ -55,6 +56,7 @@ __all__ = [
     "CalibrationResult",
     "Camera",
     "ImageError",
+    "ImageSizeUnknown",
     "SyntheticViews",
     "View",
     "ViewReport",

@@ -26,6 +26,11 @@ class CalibrationError(QuadavoidError):
     """A calibration could not be computed, read or written."""
 
 
+class ImageSizeUnknown(CalibrationError):
+    """A camera file that records no image size (OpenCV's stereo sample, KITTI's calib.txt)
+    was read without one."""
+
+
 _DIST_LENGTHS = (0, 4, 5, 8, 12, 14)  # the lengths OpenCV's distortion models accept
 
 
@@ -280,7 +285,7 @@ def read_camera_yaml(
         if (width is None or height is None) and image_size is not None:
             width, height = image_size
         if width is None or height is None:
-            raise CalibrationError(f"{p} has no image_width/image_height; pass the image size")
+            raise ImageSizeUnknown(f"{p} has no image_width/image_height: give the image size")
         try:
             return Camera(
                 K, np.zeros(0) if dist is None else dist.reshape(-1), width, height, name=p.stem

@@ -33,6 +33,7 @@ import numpy as np
 from quadavoid.calib.camera import (
     CalibrationError,
     Camera,
+    ImageSizeUnknown,
     _storage,
     camera_from_kitti_calib,
     read_camera_yaml,
@@ -79,7 +80,7 @@ def read_camera(path: str | os.PathLike[str], image_size: tuple[int, int] | None
         first = next((ln for ln in head.splitlines() if ln.strip() and ln[0] != "#"), "")
         if first.split(":")[0].strip() in ("P0", "P1", "P2", "P3", "P_rect_00"):
             if image_size is None:
-                raise CalibrationError(f"{p} is a KITTI calib.txt: it needs the image size")
+                raise ImageSizeUnknown(f"{p} is a KITTI calib.txt: it needs the image size")
             return camera_from_kitti_calib(p, image_size)
         return read_colmap_cameras(p)
     with _storage(p, "a camera file (OpenCV YAML/XML/JSON, ROS camera_info)") as fs:

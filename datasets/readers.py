@@ -26,6 +26,7 @@ import numpy as np
 from quadavoid.calib import (
     CalibrationError,
     Camera,
+    ImageSizeUnknown,
     camera_from_kitti_calib,
     images_in,
     is_image_file,
@@ -297,11 +298,46 @@ def read_folder(root: Path, camera: Camera | None = None) -> Scene:
     return Scene(root, "folder", camera, tuple(Frame(p.name, p) for p in images))
 
 
-def _read_camera(path: Path) -> Camera:
+def _read_camera(path: Path, image_size: tuple[int, int] | None = None) -> Camera:
     try:
-        return read_camera(path)
+        return read_camera(path, image_size)
     except CalibrationError as exc:
         raise DatasetError(str(exc)) from exc
+
+
+def _camera_for(path: Path, root: Path) -> Camera:
+    """A camera file given for the scene at ``root`` (a folder or a video). A file that records
+    no image size (OpenCV's stereo sample, KITTI's calib.txt) takes the size of the scene's
+    first image; the readers then hold every frame to it."""
+    try:
+        return read_camera(path)
+    except ImageSizeUnknown as exc:
+        size = _first_image_size(root)
+        if size is None:
+            raise DatasetError(f"{exc} (and {root} has no image to take it from)") from exc
+        return _read_camera(path, size)
+    except CalibrationError as exc:
+        raise DatasetError(str(exc)) from exc
+
+
+def _first_image_size(root: Path) -> tuple[int, int] | None:
+    """(w, h) of a video's frames, or of the first image in ``root`` or, failing that, in its
+    sub-folders in name order; None when there is none."""
+    if root.is_file():
+        cap = cv2.VideoCapture(str(root), cv2.CAP_FFMPEG)
+        try:
+            w = int(cap.get(cv2.CAP_PROP_FRAME_WIDTH))
+            h = int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT))
+        finally:
+            cap.release()
+        return (w, h) if w > 0 and h > 0 else None
+    for folder in (root, *sorted(p for p in root.rglob("*") if p.is_dir())):
+        for path in images_in(folder):
+            try:
+                return image_size(path)
+            except DatasetError:
+                continue  # an undecodable file: the reader reports it
+    return None
 
 
 def read_quadavoid(root: Path, camera: Camera | None = None) -> Scene:
@@ -445,7 +481,7 @@ def load_scene(
     root = Path(path)
     if not root.exists():
         raise DatasetError(f"scene folder not found: {root}")
-    cam = _read_camera(Path(camera)) if isinstance(camera, str | os.PathLike) else camera
+    cam = _camera_for(Path(camera), root) if isinstance(camera, str | os.PathLike) else camera
     if not root.is_dir():
         if format not in (None, "video"):
             raise DatasetError(f"{root} is not a folder (format {format} reads folders)")

@@ -118,6 +118,31 @@ def test_plain_folder_needs_a_camera(dataset, tmp_path):
     assert scene.format == "folder" and scene.names == ["left01.jpg", "left02.jpg"]
 
 
+@pytest.mark.data
+def test_a_camera_file_without_an_image_size_takes_the_first_frames(dataset, tmp_path):
+    # OpenCV's stereo sample and KITTI's calib.txt record no image size; given for a scene,
+    # they take its first image's (here 640x480 and 1226x370), and the frames are held to it.
+    src = dataset("opencv_chessboard_left_right")
+    for name in ("left01.jpg", "left02.jpg"):
+        shutil.copy(src / name, tmp_path / name)
+    scene = load_scene(tmp_path, camera=src / "intrinsics.yml")
+    assert scene.camera.image_size == (640, 480)
+    assert scene.camera.fx == pytest.approx(534.80326845)
+    kitti = dataset("kitti_odometry_07_frames0000-0059")
+    frames = tmp_path / "kitti"
+    (frames / "image_0").mkdir(parents=True)  # a layout whose images sit in a sub-folder
+    shutil.copy(kitti / "image_0" / "000000.png", frames / "image_0" / "000000.png")
+    shutil.copy(kitti / "image_0" / "000001.png", frames / "image_0" / "000001.png")
+    scene = load_scene(frames, format="kitti", camera=kitti / "calib.txt")
+    assert scene.camera.image_size == (1226, 370) and len(scene) == 2
+    assert scene.camera.fx == pytest.approx(707.0912)
+    # a folder with no image to take the size from says so
+    (tmp_path / "empty").mkdir()
+    (tmp_path / "empty" / "notes.txt").write_text("no image here\n")
+    with pytest.raises(DatasetError, match=r"no image_width/image_height.*no image to take it"):
+        load_scene(tmp_path / "empty", camera=src / "intrinsics.yml")
+
+
 # -- bad input ------------------------------------------------------------------------------
 
 

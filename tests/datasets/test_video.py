@@ -101,6 +101,17 @@ def test_a_video_needs_a_camera_of_its_size(tmp_path, lossless):
         load_scene(lossless, camera=CAMERA.with_size(640, 480))
 
 
+def test_a_camera_file_without_an_image_size_takes_the_videos(tmp_path, lossless):
+    path = tmp_path / "stereo_intrinsics.yml"  # OpenCV's stereo sample: M1/D1, no size
+    fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_WRITE)
+    fs.write("M1", CAMERA.K)
+    fs.write("D1", np.zeros((1, 5)))
+    fs.release()
+    scene = load_scene(lossless, camera=path)
+    assert scene.camera.image_size == (W, H) and len(scene) == 12
+    np.testing.assert_array_equal(scene.camera.K, CAMERA.K)
+
+
 def test_a_selection_past_the_end_chooses_nothing(lossless):
     with pytest.raises(DatasetError, match=r"has 12 frames.*chose none"):
         load_scene(lossless, camera=CAMERA, video=VideoFrames(start=50))
