@@ -314,7 +314,7 @@ def _camera_for(path: Path, root: Path) -> Camera:
     except ImageSizeUnknown as exc:
         size = _first_image_size(root)
         if size is None:
-            raise DatasetError(f"{exc} (and {root} has no image to take it from)") from exc
+            raise DatasetError(f"{exc} (and {root} has no readable image to take it from)") from exc
         return _read_camera(path, size)
     except CalibrationError as exc:
         raise DatasetError(str(exc)) from exc

@@ -139,7 +139,9 @@ def test_a_camera_file_without_an_image_size_takes_the_first_frames(dataset, tmp
     # a folder with no image to take the size from says so
     (tmp_path / "empty").mkdir()
     (tmp_path / "empty" / "notes.txt").write_text("no image here\n")
-    with pytest.raises(DatasetError, match=r"no image_width/image_height.*no image to take it"):
+    with pytest.raises(
+        DatasetError, match=r"no image_width/image_height.*no readable image to take it"
+    ):
         load_scene(tmp_path / "empty", camera=src / "intrinsics.yml")
 
 
