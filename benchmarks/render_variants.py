@@ -2,7 +2,8 @@
 
 Each variant is a ``+``-joined list of ``RenderVisionOptions`` fields (``tracker.`` for the
 ``TrackerOptions`` inside), or ``base`` for the defaults; every variant flies the same scenes
-(seed 0, the default distribution) with one controller, on ``--workers`` processes::
+(``--seed``, 0 by default; the default distribution) with one controller, on ``--workers``
+processes::
 
     python benchmarks/render_variants.py --scenes 0:100 --controller fuzzy base min_baseline_m=0.6
     python benchmarks/render_variants.py --scenes 21,25 tracker.max_tracks=1600+refine_max_points=0
@@ -46,11 +47,11 @@ def variant_options(name: str) -> RenderVisionOptions:
     return RenderVisionOptions(tracker=TrackerOptions(**tracker), **top)
 
 
-def _fly(job: tuple[int, str, str]) -> dict[str, Any]:
-    index, controller, name = job
+def _fly(job: tuple[int, int, str, str]) -> dict[str, Any]:
+    seed, index, controller, name = job
     tic = time.process_time()
     row = fly_task(
-        scene_drawer(0, "default")(index), controller, "render", render=variant_options(name)
+        scene_drawer(seed, "default")(index), controller, "render", render=variant_options(name)
     )
     return {
         "variant": name,
@@ -74,6 +75,7 @@ def main() -> None:
     parser.add_argument("variants", nargs="*", default=["base"])
     parser.add_argument("--scenes", type=_scenes, default=list(range(30)), help="A:B or i,j,…")
     parser.add_argument("--controller", default="fuzzy")
+    parser.add_argument("--seed", type=int, default=0, help="the campaign's scene seed")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--flights", action="store_true", help="print each flight's row")
     args = parser.parse_args()
@@ -82,14 +84,18 @@ def main() -> None:
             variant_options(name)
         except (OptionsError, TypeError, ValueError, SyntaxError) as exc:
             raise SystemExit(f"variant {name!r}: {exc}") from None
-    jobs = [(i, args.controller, v) for v in args.variants for i in args.scenes]
+    jobs = [(args.seed, i, args.controller, v) for v in args.variants for i in args.scenes]
     rows: list[dict[str, Any]] = []
     with ProcessPoolExecutor(args.workers) as pool:
         for row in pool.map(_fly, jobs):
             rows.append(row)
             if args.flights:
                 print(json.dumps(row), flush=True)
-    summary: dict[str, Any] = {"controller": args.controller, "scenes": len(args.scenes)}
+    summary: dict[str, Any] = {
+        "controller": args.controller,
+        "seed": args.seed,
+        "scenes": len(args.scenes),
+    }
     for name in args.variants:
         mine = [r for r in rows if r["variant"] == name]
         clear = np.array([r["min_clearance_m"] for r in mine])
