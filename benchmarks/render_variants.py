@@ -8,9 +8,11 @@ processes::
     python benchmarks/render_variants.py --scenes 0:100 --controller fuzzy base min_baseline_m=0.6
     python benchmarks/render_variants.py --scenes 21,25 tracker.max_tracks=1600+refine_max_points=0
 
-Per variant: successes, the failing scenes, the clearance's 5th percentile and median, the
-flights' CPU. One JSON line per flight as it finishes (``--flights``), the summary as the last
-stdout line. The README's rows for the keyframe's baseline were measured this way.
+Per variant: the campaign summary's figures (success and collision rates with their
+intervals, the failing scenes, clearance percentiles, …) and the flights' CPU; for each pair of
+variants the exact McNemar test on the scenes' success and collision. One JSON line per
+flight as it finishes (``--flights``), the summary as the last stdout line. The README's rows
+for the keyframe's baseline were measured this way.
 """
 
 from __future__ import annotations
@@ -22,12 +24,11 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
-import numpy as np
-
 from quadavoid.datasets.campaign import scene_drawer
 from quadavoid.errors import OptionsError
 from quadavoid.recon.flow import TrackerOptions
-from quadavoid.sim.campaign import fly_task
+from quadavoid.sim.campaign import fly_task, paired_summary, summarize
+from quadavoid.sim.controllers import check_controller_name
 from quadavoid.sim.vision import RenderVisionOptions
 
 
@@ -48,19 +49,14 @@ def variant_options(name: str) -> RenderVisionOptions:
 
 
 def _fly(job: tuple[int, int, str, str]) -> dict[str, Any]:
+    """One flight; its flights.csv row, with the variant in the ``controller`` column (so the
+    campaign's own summary and paired tests compare variants) and the flight's CPU time."""
     seed, index, controller, name = job
     tic = time.process_time()
-    row = fly_task(
-        scene_drawer(seed, "default")(index), controller, "render", render=variant_options(name)
-    )
-    return {
-        "variant": name,
-        "scene": index,
-        "success": bool(row["success"]),
-        "collision": bool(row["collision"]),
-        "min_clearance_m": round(float(row["min_clearance_m"]), 3),
-        "cpu_s": round(time.process_time() - tic, 2),
-    }
+    scene = scene_drawer(seed, "default")(index)
+    row = fly_task(scene, controller, "render", render=variant_options(name))
+    row.update(controller=name, flown_by=controller, cpu_s=time.process_time() - tic)
+    return row
 
 
 def _scenes(text: str) -> list[int]:
@@ -79,7 +75,11 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--flights", action="store_true", help="print each flight's row")
     args = parser.parse_args()
-    for name in args.variants:  # a bad variant fails before any flight
+    try:  # a bad controller or variant fails before any flight
+        check_controller_name(args.controller, "--controller")
+    except OptionsError as exc:
+        raise SystemExit(str(exc)) from None
+    for name in args.variants:
         try:
             variant_options(name)
         except (OptionsError, TypeError, ValueError, SyntaxError) as exc:
@@ -90,26 +90,27 @@ def main() -> None:
         for row in pool.map(_fly, jobs):
             rows.append(row)
             if args.flights:
-                print(json.dumps(row), flush=True)
+                print(json.dumps(row, default=str), flush=True)
+    variants = tuple(args.variants)
     summary: dict[str, Any] = {
         "controller": args.controller,
         "seed": args.seed,
         "scenes": len(args.scenes),
+        "variants": summarize(rows, variants),
+        "paired": paired_summary(rows, variants),
     }
-    for name in args.variants:
-        mine = [r for r in rows if r["variant"] == name]
-        clear = np.array([r["min_clearance_m"] for r in mine])
-        summary[name] = {
-            "success": sum(r["success"] for r in mine),
-            "failed_scenes": [r["scene"] for r in mine if not r["success"]],
-            "clearance_m_p5": float(np.percentile(clear, 5)),
-            "clearance_m_median": float(np.median(clear)),
-            "cpu_s": round(sum(r["cpu_s"] for r in mine), 1),
-        }
-        s = summary[name]
+    for name, v in summary["variants"].items():
+        cpu = sum(r["cpu_s"] for r in rows if r["controller"] == name)
+        v["cpu_s"] = round(cpu, 1)
         print(
-            f"{name}: {s['success']}/{len(mine)} reached, failed {s['failed_scenes']}, "
-            f"clearance p5 {s['clearance_m_p5']:.2f} m, median {s['clearance_m_median']:.2f} m"
+            f"{name}: {v['success_rate']:.1%} reached, failed {v['failed_scenes']}, "
+            f"clearance p5 {v['clearance_m_p5']:.2f} m, median {v['clearance_m_p50']:.2f} m, "
+            f"{cpu:.0f} CPU s"
+        )
+    for pair, tests in summary["paired"].items():
+        t = tests["success"]
+        print(
+            f"{pair}, success: {t['discordant']} discordant scenes, McNemar p = {t['p_value']:.3f}"
         )
     print(json.dumps(summary))
 

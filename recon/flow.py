@@ -35,8 +35,9 @@ class TrackerOptions:
     """Pyramidal Lucas–Kanade tracking and when to detect new keypoints."""
 
     # Side of the Lucas–Kanade window, px (odd). Translation-only alignment of a window on a
-    # surface seen from 0.6 m closer mixes the scale change into the shift: a small window keeps
-    # that error small (measured on the demo: median depth error 2.4 % at 15 px, 1.4 % at 7 px).
+    # surface seen from closer mixes the scale change into the shift: a small window keeps
+    # that error small (measured on the demo: median depth error 2.4 % at 15 px, 1.4 % at 7 px
+    # with render vision's keyframe 0.6 m back; 1.59 % and 1.15 % with it 1 m back).
     window_px: int = 7
     levels: int = 3  # pyramid levels above the image (a step of up to ~2^levels × window/2 px)
     max_fb_error_px: float = 0.3  # forward–backward distance above which a track is dropped, px
