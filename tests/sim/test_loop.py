@@ -86,7 +86,7 @@ def test_demo_with_rendered_vision_meets_the_bars(correspondences):
     assert sum(not f.ok for f in after) < 0.2 * len(after)
     assert len(after) > 0.9 * s["vision_frames"]
     # The loop's points against the renderer's true depth (odometry scale included): measured
-    # median 1.5 % either way.
+    # median 1.5 % either way with the keyframe 0.6 m back; klt 1.15 % with it 1 m back.
     estimated = [f for f in lf.log.frames if f.ok and f.estimated]
     err = np.concatenate([f.depth_rel_error for f in estimated])
     assert np.nanmedian(err) < 0.025
