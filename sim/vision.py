@@ -361,7 +361,8 @@ class RenderVisionOptions:
     # Parallax, so depth precision, grows with the baseline; a shorter one leaves the vehicle
     # without depth for less time after a turn. Measured on the default scenes, seed 0
     # (README): the paper's fuzzy 96/100 at 1.0 m against 93/100 at 0.6 m (clearance p5
-    # 0.37 m against 0.09 m), 27/30 at 1.5 m; the potential field 83/100 against 79/100.
+    # 0.37 m against 0.09 m), 27/30 at 1.5 m; the potential field 83/100 against 79/100. On
+    # seed 1's scenes fuzzy reaches 93/100 either way.
     min_baseline_m: float = 1.0
     # The pair's pure-rotation test (recon.TwoViewOptions.check_rotation): the keyframe rule
     # already puts the two cameras min_baseline_m apart by the odometry, so it is off.
