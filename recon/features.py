@@ -20,15 +20,39 @@ class FeatureOptions:
     edge_threshold: float = 10.0  # Lowe's r; larger keeps more edge-like keypoints
     # The pyramid's first octave, COLMAP's name: -1 (OpenCV's and COLMAP's default) doubles the
     # image first (Lowe 2004 §3.3: about 4× more stable keypoints, ~4× the time); 0 starts at
-    # the image's own resolution, keypoints of scale ≥ 1.6 px only. See extract_features.
-    first_octave: int = -1
+    # the image's own resolution, keypoints of scale ≥ 1.6 px only; None chooses by the
+    # image's size (first_octave_for). See extract_features.
+    first_octave: int | None = -1
 
     def __post_init__(self) -> None:
         checks.integer(self, "max_features", minimum=0)
         checks.positive(self, "contrast_threshold")
         checks.positive(self, "edge_threshold")
-        checks.integer(self, "first_octave")
-        checks.one_of(self, "first_octave", (-1, 0))
+        if self.first_octave is not None:
+            checks.integer(self, "first_octave")
+            checks.one_of(self, "first_octave", (-1, 0))
+
+    def octave_for(self, width: int, height: int) -> int:
+        """The first octave used on a `width` × `height` image."""
+        if self.first_octave is not None:
+            return int(self.first_octave)
+        return first_octave_for(width, height)
+
+
+# Images at least this wide (or tall) start SIFT at octave 0 when the first octave is chosen by
+# size. Doubling a small frame is where octave -1 pays: on templeRing (640 × 480, a small
+# object) the sequence model's rotation error median is 0.14° from -1 and 0.45° from 0. On
+# KITTI (1226 × 370) octave 0 registers the same 60/60 frames, 3× faster, and with the lens
+# refined its trajectory is better (ATE 0.043 m against 0.069 m; drift 1.4 % against 3.6 %).
+# The threshold lies between those two sizes (and EuRoC's 752 × 480); README, "Sequence
+# model".
+OCTAVE_0_MIN_SIDE_PX = 1000
+
+
+def first_octave_for(width: int, height: int) -> int:
+    """SIFT's first octave chosen by image size: 0 when the longer side is at least
+    :data:`OCTAVE_0_MIN_SIDE_PX` pixels, else -1 (the image doubled)."""
+    return 0 if max(int(width), int(height)) >= OCTAVE_0_MIN_SIDE_PX else -1
 
 
 @dataclass(frozen=True)
@@ -94,7 +118,7 @@ def extract_features(image: np.ndarray, options: FeatureOptions | None = None) -
         edgeThreshold=opt.edge_threshold,
     )
     scale = 1.0
-    if opt.first_octave == 0 and min(gray.shape) >= 2:
+    if opt.octave_for(gray.shape[1], gray.shape[0]) == 0 and min(gray.shape) >= 2:
         h, w = gray.shape
         gray = cv2.resize(gray, (w // 2, h // 2), interpolation=cv2.INTER_AREA)
         scale = 2.0

@@ -154,7 +154,7 @@ def detect_keypoints(
     )
     scale = 1.0
     img = gray
-    if options.first_octave == 0 and min(gray.shape) >= 2:
+    if options.octave_for(gray.shape[1], gray.shape[0]) == 0 and min(gray.shape) >= 2:
         h, w = gray.shape
         img = cv2.resize(gray, (w // 2, h // 2), interpolation=cv2.INTER_AREA)
         if mask is not None:

@@ -174,7 +174,10 @@ def reconstruct_sequence(
         return feats[k]
 
     fopt = feature_options or FeatureOptions()
-    checker = _PycolmapCheck(camera, image, fopt.first_octave) if check_pycolmap else None
+    checker = None
+    if check_pycolmap:
+        octave = fopt.octave_for(camera.width, camera.height)
+        checker = _PycolmapCheck(camera, image, octave)
     reports = []
     for i, j in pairs:
         f1, f2 = feature(i), feature(j)

@@ -84,6 +84,23 @@ def test_first_octave_0_recovers_a_shift_and_is_cheaper():
         FeatureOptions(first_octave=1)
 
 
+def test_first_octave_none_chooses_by_image_size():
+    """None doubles images under 1000 px on their longer side and starts larger ones at 0:
+    the same keypoints as the explicit octave, each side of the threshold."""
+    from quadavoid.recon.features import OCTAVE_0_MIN_SIDE_PX, first_octave_for
+
+    assert OCTAVE_0_MIN_SIDE_PX == 1000
+    assert first_octave_for(999, 999) == -1 and first_octave_for(640, 480) == -1
+    assert first_octave_for(1000, 10) == 0 and first_octave_for(370, 1226) == 0
+    auto = FeatureOptions(first_octave=None)
+    assert auto.octave_for(1226, 370) == 0 and FeatureOptions().octave_for(1226, 370) == -1
+    for size, octave in (((400, 999), -1), ((400, 1000), 0)):
+        img = _texture(6, size=size)
+        a = extract_features(img, auto)
+        b = extract_features(img, FeatureOptions(first_octave=octave))
+        np.testing.assert_array_equal(a.keypoints, b.keypoints)
+
+
 def _bf_reference(f1, f2, ratio, mutual):
     """Matches as OpenCV computes them: BFMatcher.knnMatch(k=2), Lowe's ratio on the L2
     distances, and for the mutual check BFMatcher.match in the reverse direction."""
