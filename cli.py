@@ -551,7 +551,11 @@ def reconstruct(
     ),
     max_features: int = Opt(0, help="SIFT: keep the strongest N keypoints (0: all)."),
     contrast_threshold: float = Opt(0.04, help="SIFT contrast threshold (OpenCV's)."),
-    first_octave: int = Opt(-1, help="SIFT's first octave: -1 (upsampled) or 0 (~4× faster)."),
+    first_octave: int = Opt(
+        None,
+        help="SIFT's first octave: -1 (upsampled) or 0 (~4× faster). Default: by frame size in"
+        " the sequence mode (0 from 1000 px), -1 in the pairs mode.",
+    ),
     check: str = Opt(None, help="'pycolmap': also run pycolmap and compare."),
     mode: str = Opt(
         "auto",
@@ -560,8 +564,11 @@ def reconstruct(
     ),
     overlap: int = Opt(5, help="Sequence mode: match each frame with its next N."),
     refine_distortion: bool = Opt(
-        False,
-        help="Sequence mode: BA also refines the lens distortion as the map grows (not f, c).",
+        None,
+        "--refine-distortion/--fixed-distortion",
+        help="Sequence mode: BA also refines the lens distortion as the map grows (not f, c)."
+        " Default: when the camera has no distortion terms.",
+        show_default=False,
     ),
     out: Path = Opt(None, "--out", "-o", help="Output folder."),
     rerun: Path = Opt(None, "--rerun", help="Save a rerun recording (.rrd)."),

@@ -1,12 +1,16 @@
 """Sequence model against pycolmap's incremental mapper on the KITTI chunk, in the same run.
 
     OPENBLAS_NUM_THREADS=1 python benchmarks/bench_sequence.py [--data DIR] [--out DIR]
-        [--first-octave -1|0] [--refine-distortion] [--pycolmap-refine-distortion]
+        [--first-octave -1|0] [--refine-distortion | --fixed-distortion]
+        [--pycolmap-refine-distortion]
 
-Both run on one thread (BLAS, OpenCV and pycolmap), on the same images and the same fixed
-PINHOLE camera; pycolmap's SIFT starts at octave 0 (the protocol of the reference measurements;
-``SequenceOptions.pycolmap_first_octave``) and matches sequentially with the same overlap. The
-last line printed is one JSON object: ``ate_rmse_m``, ``pycolmap_ate_rmse_m``,
+Both run on one thread (BLAS, OpenCV and pycolmap), on the same images and the same
+calibration. Our defaults are the sequence mode's: SIFT's first octave by frame size (0 on
+KITTI's 1226 px frames) and the lens distortion refined when the camera has none. pycolmap's
+SIFT starts at our octave, and its mapper keeps the calibration's PINHOLE camera fixed (the
+protocol of the reference measurements); ``--pycolmap-refine-distortion`` also runs it with the
+same distortion terms refined. It matches sequentially with the same overlap. The last line
+printed is one JSON object: ``ate_rmse_m``, ``pycolmap_ate_rmse_m``,
 ``wall_s``, ``pycolmap_wall_s``, ``ate_ratio`` (ours / pycolmap's), ``speed_ratio`` (our wall
 time / pycolmap's) and the rest of both reports. The machine's load average is recorded: the
 ratios, measured in the same run, are what compare.
@@ -44,10 +48,25 @@ def main() -> None:
     ap.add_argument("--scene", default=CHUNK)
     ap.add_argument("--out", type=Path, default=None, help="also write the outputs here")
     ap.add_argument(
-        "--first-octave", type=int, choices=(-1, 0), default=-1, help="our SIFT's first octave"
+        "--first-octave",
+        type=int,
+        choices=(-1, 0),
+        default=None,
+        help="our SIFT's first octave (default: by frame size)",
     )
-    ap.add_argument(
-        "--refine-distortion", action="store_true", help="our global BA refines the distortion"
+    lens = ap.add_mutually_exclusive_group()
+    lens.add_argument(
+        "--refine-distortion",
+        action="store_true",
+        default=None,
+        help="our BA refines the distortion (default: when the camera has none)",
+    )
+    lens.add_argument(
+        "--fixed-distortion",
+        dest="refine_distortion",
+        action="store_false",
+        default=None,
+        help="our BA keeps the calibration's distortion",
     )
     ap.add_argument(
         "--pycolmap-refine-distortion",
@@ -61,7 +80,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         out = args.out or Path(tmp) / "out"
         opt = SequenceOptions(
-            features=FeatureOptions(first_octave=args.first_octave),
+            features=FeatureOptions(first_octave=args.first_octave),  # None: by frame size
             refine_distortion=args.refine_distortion,
             check_pycolmap=True,
             out_dir=out,
@@ -73,8 +92,8 @@ def main() -> None:
     pc = doc.get("pycolmap", {})
     result = {
         "scene": args.scene,
-        "first_octave": args.first_octave,
-        "refine_distortion": args.refine_distortion,
+        "first_octave": doc["settings"]["first_octave"],
+        "refine_distortion": doc["settings"]["refine_distortion"],
         "refined_distortion": doc.get("refined_distortion"),
         "frames": doc["frames"],
         "registered": doc["registered"],
@@ -97,23 +116,26 @@ def main() -> None:
         "load_average_after": list(os.getloadavg()),
     }
     if args.pycolmap_refine_distortion:
-        result.update(_pycolmap_refined(scene))
+        result.update(_pycolmap_refined(scene, doc["settings"]["first_octave"]))
     if result["ate_rmse_m"] is not None and pc.get("ate_rmse_m"):
         result["ate_ratio"] = result["ate_rmse_m"] / pc["ate_rmse_m"]
     result["speed_ratio"] = doc["wall_s"] / pc["wall_s"] if pc.get("wall_s") else None
     print(json.dumps(result), flush=True)
 
 
-def _pycolmap_refined(scene) -> dict:
+def _pycolmap_refined(scene, octave: int) -> dict:
     """pycolmap's mapper with OPENCV k1, k2, p1, p2 refined from zero (f and c held), the
-    protocol otherwise unchanged (octave 0, sequential matching, one thread)."""
+    protocol otherwise unchanged (the same octave, sequential matching, one thread)."""
     import numpy as np
 
     from quadavoid.recon.colmap_mapper import run_incremental_mapper
     from quadavoid.recon.sequence_metrics import trajectory_metrics
 
     run = run_incremental_mapper(
-        [f.path for f in scene.frames], scene.camera, first_octave=0, refine_distortion=True
+        [f.path for f in scene.frames],
+        scene.camera,
+        first_octave=octave,
+        refine_distortion=True,
     )
     out = {
         "pycolmap_refined_registered": len(run.T_world_from_cam),

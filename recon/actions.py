@@ -37,7 +37,9 @@ class ReconstructOptions:
     all_pairs: bool = False  # with pairs None: every pair of the chosen frames instead
     step: int = 1  # with pairs None: use frames 0, step, 2·step, …
     two_view: TwoViewOptions = field(default_factory=TwoViewOptions)  # method, RANSAC, seed
-    features: FeatureOptions = field(default_factory=FeatureOptions)  # SIFT settings
+    # SIFT settings. A first octave of None is chosen by the frames' size in the sequence mode
+    # (SequenceOptions.features) and is -1 in the pairs mode, whose figures are measured there.
+    features: FeatureOptions = field(default_factory=FeatureOptions)
     baseline_m: float | None = None  # |t| of every pair, metres, where there is no ground truth
     attitude_deg: tuple[float, float, float] | None = None  # body φ, θ, ψ at image 1 (Eq. 6)
     position_m: tuple[float, float, float] | None = None  # body x, y, z at image 1 (Eq. 6)
@@ -55,8 +57,9 @@ class ReconstructOptions:
     mode: str = "auto"
     overlap: int = 5  # sequence: match each frame with its next `overlap` frames
     video: Any = None  # a video scene: datasets.VideoFrames (start, end, every); None: all
-    # sequence: the global BA also refines the lens distortion (SequenceOptions)
-    refine_distortion: bool = False
+    # sequence: the bundle adjustments also refine the lens distortion; None: when the camera
+    # has none (SequenceOptions.refine_distortion)
+    refine_distortion: bool | None = None
 
     def __post_init__(self) -> None:
         for name in ("scene", "camera", "out_dir", "rerun_path"):
@@ -88,8 +91,9 @@ class ReconstructOptions:
         checks.boolean(self, "force")
         checks.one_of(self, "mode", MODES)
         checks.integer(self, "overlap", minimum=1)
-        checks.boolean(self, "refine_distortion")
-        if self.refine_distortion and (
+        if self.refine_distortion is not None:
+            checks.boolean(self, "refine_distortion")
+        if self.refine_distortion is True and (
             self.mode == "pairs" or (self.mode == "auto" and self.chooses_pairs)
         ):
             why = "" if self.mode == "pairs" else " (choosing pairs or a step asks for pairs)"
@@ -115,7 +119,7 @@ class ReconstructOptions:
             return self.mode
         if self.chooses_pairs:
             return "pairs"
-        return "sequence" if frames >= 3 or self.refine_distortion else "pairs"
+        return "sequence" if frames >= 3 or self.refine_distortion is True else "pairs"
 
     @property
     def pairs_text(self) -> str:
@@ -219,6 +223,8 @@ def reconstruct(
     scene = load_scene(options.scene, camera=options.camera, video=options.video)
     if options.mode_for(len(scene)) == "sequence":
         return _reconstruct_model(options, scene, progress)
+    if options.features.first_octave is None:
+        options = replace(options, features=replace(options.features, first_octave=-1))
     pairs = frame_pairs(len(scene), options.pairs, options.step, options.all_pairs)
     poses = scene.poses
     attitude = None if options.attitude_deg is None else np.radians(options.attitude_deg)

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -57,10 +57,11 @@ class SequenceOptions:
     """Options of :func:`reconstruct_sequence_model`; pixels, degrees, metres."""
 
     overlap: int = 5  # match each frame with its next `overlap` frames
-    # SIFT from the image doubled (first octave −1, Lowe's, OpenCV's and COLMAP's default):
-    # on small images octave 0 leaves too few keypoints to bridge wide baselines; 0 is ~4×
-    # faster on large ones.
-    features: FeatureOptions = field(default_factory=FeatureOptions)
+    # SIFT's first octave is chosen by the frames' size (features.first_octave_for): the
+    # image doubled (-1, Lowe's, OpenCV's and COLMAP's default) below 1000 px, where octave 0
+    # leaves too few fine keypoints (templeRing's rotations: 0.45° against 0.14°), and 0 above,
+    # ~4× faster and as accurate (KITTI). An explicit first_octave overrides.
+    features: FeatureOptions = field(default_factory=lambda: FeatureOptions(first_octave=None))
     matching: MatchOptions = field(default_factory=MatchOptions)
     verify: VerifyOptions = field(default_factory=VerifyOptions)
     two_view: TwoViewOptions = field(default_factory=lambda: TwoViewOptions(method="refined"))
@@ -75,11 +76,15 @@ class SequenceOptions:
     local_ba_max_iterations: int = 25
     global_ba_max_iterations: int = 100
     refine_intrinsics: bool = False  # global BA also refines focal length and distortion
-    # The global BA also refines the lens distortion, the focal length and principal point
-    # staying the calibration's; a camera without distortion terms gets OpenCV's k1, k2, p1,
-    # p2 from zero. On KITTI 07's "rectified" frames it finds k1 ≈ +0.03 (about 8 px at the
-    # corners) and the scale drift through the turn falls from 28 % to 1.5–4 % (README).
-    refine_distortion: bool = False
+    # The bundle adjustments also refine the lens distortion, the focal length and principal
+    # point staying the calibration's; a camera without distortion terms gets OpenCV's k1, k2,
+    # p1, p2 from zero. None (the default) refines when the camera has no distortion: a
+    # projection matrix of "rectified" frames, or a bare K, states an ideal lens that nothing
+    # measured on these images, while a calibration that measured distortion is kept. On
+    # KITTI 07's rectified frames it finds k1 ≈ +0.03 (about 8 px at the corners): with the
+    # lens held ideal the best fit of the observations, even started from the true poses,
+    # drifts 28 % in scale through the turn (pycolmap's mapper as well); refined, 1.4 %.
+    refine_distortion: bool | None = None
     # With refine_distortion, a global BA also refines the lens while the segment grows: once
     # it has 6 frames, then each time it has grown by this factor (COLMAP's mapper runs its
     # global BA at each 10 % of growth). A lens refined only at the end leaves the drift the
@@ -94,11 +99,11 @@ class SequenceOptions:
     attitude_rad: tuple[float, float, float] | None = None
     position_m: tuple[float, float, float] | None = None
     check_pycolmap: bool = False  # also run pycolmap's incremental mapper and score it
-    # pycolmap's SIFT in that check starts at this octave, whatever ours does: 0 is the
-    # protocol of the reference measurements. At -1 its mapper does much worse on KITTI 07's
-    # first 60 frames (ATE 3.17 m, scale drift -79 %, against 0.29 m and +28 % at 0), which
-    # would flatter any comparison.
-    pycolmap_first_octave: int = 0
+    # pycolmap's SIFT in that check starts at this octave; None (the default): at ours. On
+    # KITTI 07 that is 0, the protocol of the reference measurements; forcing pycolmap to -1
+    # there makes its mapper much worse (ATE 3.17 m, scale drift -79 %, against 0.29 m and
+    # +28 % at 0), which would flatter any comparison.
+    pycolmap_first_octave: int | None = None
     rpe_delta_frames: int = 10  # RPE over frame pairs this far apart
     out_dir: Path | None = None  # where to write the outputs (none written when None)
     rerun: bool = False  # also write a rerun recording: out_dir/sequence.rrd, or rerun_path
@@ -132,22 +137,24 @@ class SequenceOptions:
             self.baseline_m > 0 and np.isfinite(self.baseline_m)
         ):
             raise OptionsError("baseline_m", f"must be > 0, got {self.baseline_m}")
-        if not isinstance(self.refine_distortion, bool):
+        if self.refine_distortion is not None and not isinstance(self.refine_distortion, bool):
             raise OptionsError(
-                "refine_distortion", f"must be true or false, got {self.refine_distortion!r}"
+                "refine_distortion",
+                f"must be true, false or None (by the camera), got {self.refine_distortion!r}",
             )
         v = self.lens_ba_growth
         if not (isinstance(v, int | float) and (v == 0 or v > 1) and np.isfinite(v)):
             raise OptionsError("lens_ba_growth", f"must be 0 (off) or > 1, got {v}")
-        if self.refine_distortion and self.refine_intrinsics:
+        if self.refine_distortion is True and self.refine_intrinsics:
             raise OptionsError(
                 "refine_distortion", "and refine_intrinsics refine the same terms: give one"
             )
         if self.num_threads < 1:
             raise OptionsError("num_threads", f"must be >= 1, got {self.num_threads}")
-        if self.pycolmap_first_octave not in (-1, 0):
+        if self.pycolmap_first_octave not in (-1, 0, None):
             raise OptionsError(
-                "pycolmap_first_octave", f"must be -1 or 0, got {self.pycolmap_first_octave}"
+                "pycolmap_first_octave",
+                f"must be -1, 0 or None (ours), got {self.pycolmap_first_octave}",
             )
         if self.rpe_delta_frames < 1:
             raise OptionsError("rpe_delta_frames", f"must be >= 1, got {self.rpe_delta_frames}")
@@ -161,6 +168,23 @@ class SequenceOptions:
             raise OptionsError("rerun_path", f"must be a Path or None, got {self.rerun_path!r}")
         if self.rerun and self.out_dir is None and self.rerun_path is None:
             raise OptionsError("rerun", "needs out_dir or rerun_path to write the recording to")
+
+    def resolved(self, camera: Any) -> SequenceOptions:
+        """These options with the choices left to the data made for `camera`'s frames: the
+        first octave (by size), the lens refinement (by whether the camera has distortion)
+        and pycolmap's octave (ours)."""
+        octave = self.features.octave_for(camera.width, camera.height)
+        refine = self.refine_distortion
+        if refine is None:
+            refine = not self.refine_intrinsics and not np.any(np.asarray(camera.dist))
+        return replace(
+            self,
+            features=replace(self.features, first_octave=octave),
+            refine_distortion=bool(refine),
+            pycolmap_first_octave=(
+                octave if self.pycolmap_first_octave is None else self.pycolmap_first_octave
+            ),
+        )
 
 
 @dataclass
@@ -205,6 +229,9 @@ class Segment:
     reprojection_rms_px: float | None = None
     # OpenCV's distortion (k1, k2, p1, p2[, k3, k4, k5, k6]) the global BA refined, or None
     distortion: tuple[float, ...] | None = None
+    # the largest distance between where it and the calibration's lens put a point of the frame
+    distortion_shift_px: float | None = None
+    lens_refused: str | None = None  # why the refined lens was refused, if it was
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -219,6 +246,8 @@ class Segment:
             "mean_track_length": float(self.track_lengths.mean()) if len(self.points) else 0.0,
             "reprojection_rms_px": self.reprojection_rms_px,
             "refined_distortion": None if self.distortion is None else list(self.distortion),
+            "distortion_shift_px": self.distortion_shift_px,
+            "lens_refused": self.lens_refused,
             "end_reason": self.end_reason,
         }
 
@@ -237,6 +266,8 @@ class SequenceModelReport:
     metrics: dict[str, Any] | None = None  # against ground truth, the largest segment
     pycolmap: dict[str, Any] | None = None  # the same for pycolmap's incremental mapper
     files: dict[str, str] = field(default_factory=dict)
+    # the choices made for this sequence: SIFT's first octave, whether the lens was refined
+    settings: dict[str, Any] = field(default_factory=dict)
     # per-camera pose uncertainty of the largest segment (recon.sfm_covariance), after BA
     covariance: Any = field(default=None, repr=False)
 
@@ -265,9 +296,14 @@ class SequenceModelReport:
             "refined_distortion": None
             if main is None or main.distortion is None
             else list(main.distortion),
+            # how far (px) that lens moves a point of the frame from where the calibration's
+            # lens puts it, at most; why a refined lens was refused, if one was
+            "distortion_shift_px": None if main is None else main.distortion_shift_px,
+            "lens_refused": None if main is None else main.lens_refused,
             "tracks": self.num_tracks,
             "wall_s": self.wall_s,
             "time_s": dict(self.time_s),
+            "settings": dict(self.settings),
             "frame_status": [f.to_dict() for f in self.frame_status],
         }
         if self.metrics is not None:
@@ -314,7 +350,43 @@ def _Rt(pose: Any) -> tuple[np.ndarray, np.ndarray]:
 # ------------------------------------------------------------------------------------------
 
 
-_LENS_BA_MIN_FRAMES = 6  # the first lens_ba waits for a segment this long
+_LENS_BA_MIN_FRAMES = 6  # the lens is refined in segments of this many frames or more
+# A refined lens that puts a point of the frame further than this fraction of the image's
+# diagonal from where the calibration's lens puts it, or folds the frame over itself, is
+# refused: the segment goes on with the lens it had. (KITTI 07's refined lens moves its
+# corners by 15 px, 1.2 %; pycolmap's mapper refining the same terms on those frames diverges
+# to p1 = -0.24, about 350 px.)
+_LENS_MAX_SHIFT = 0.05
+
+
+def lens_shift_px(
+    K: np.ndarray,
+    dist: np.ndarray,
+    width: int,
+    height: int,
+    reference: np.ndarray | None = None,
+) -> tuple[float, bool]:
+    """The largest distance (px) between where the distortion `dist` and the `reference`
+    distortion (default: none) put a point of the frame, and whether `dist` keeps the frame
+    unfolded (its Jacobian positive on a grid)."""
+    import cv2
+
+    n = 33
+    u, v = np.meshgrid(np.linspace(0, width - 1, n), np.linspace(0, height - 1, n))
+    ideal = np.stack([u.ravel(), v.ravel()], 1)
+    rays = np.column_stack([ideal, np.ones(len(ideal))]) @ np.linalg.inv(K).T
+    z, K = np.zeros(3), np.asarray(K, np.float64)
+    seen, _ = cv2.projectPoints(rays, z, z, K, np.asarray(dist, np.float64))
+    seen = seen.reshape(n, n, 2)
+    if reference is None or not np.any(reference):
+        before = ideal
+    else:
+        before = cv2.projectPoints(rays, z, z, K, np.asarray(reference, np.float64))[0]
+    shift = float(np.max(np.linalg.norm(seen.reshape(-1, 2) - before.reshape(-1, 2), axis=1)))
+    du = np.diff(seen, axis=1)[:-1]  # along u, (n-1, n-1, 2)
+    dv = np.diff(seen, axis=0)[:, :-1]
+    det = du[..., 0] * dv[..., 1] - du[..., 1] * dv[..., 0]
+    return shift, bool(np.all(det > 0))
 
 
 class _SegmentMapper:
@@ -349,6 +421,8 @@ class _SegmentMapper:
         self.linked = [np.zeros(len(f), bool) for f in ctx.features]
         self.status: dict[int, tuple[str, int]] = {}
         self.distortion: tuple[float, ...] | None = None  # refined by global_ba, if asked
+        self.lens_refused: str | None = None  # why a refined lens was not taken, if it was not
+        self.distortion_shift_px: float | None = None  # the refined lens' (lens_shift_px)
         self.next_lens_ba = _LENS_BA_MIN_FRAMES  # segment size of the next lens_ba
 
     # -- geometry helpers ----------------------------------------------------------------
@@ -754,7 +828,7 @@ class _SegmentMapper:
         whether it ran."""
         opt = self.ctx.options
         n = len(self.order)
-        if not (opt.refine_distortion and opt.lens_ba_growth) or n < self.next_lens_ba:
+        if not (self.refines_lens and opt.lens_ba_growth) or n < self.next_lens_ba:
             return False
         self.next_lens_ba = max(n + 1, int(np.ceil(n * opt.lens_ba_growth)))
         frames = sorted(self.order)
@@ -769,22 +843,33 @@ class _SegmentMapper:
         self._filter(frames)
         return True
 
+    @property
+    def refines_lens(self) -> bool:
+        """Whether the bundle adjustments refine the lens: asked, not refused, and the
+        segment has the frames to constrain it."""
+        return (
+            bool(self.ctx.options.refine_distortion)
+            and self.lens_refused is None
+            and len(self.order) >= _LENS_BA_MIN_FRAMES
+        )
+
     def global_ba(self) -> None:
         opt = self.ctx.options
         frames = sorted(self.order)
         a = self.initial_pair[0]
-        if opt.refine_distortion:
+        if self.refines_lens:
             self._with_distortion_terms()
         for k in range(2):
+            refine = self.refines_lens
             self._bundle_adjust(
                 frames,
                 const=[a],
                 max_iterations=opt.global_ba_max_iterations,
                 loss="SOFT_L1" if k == 0 else "TRIVIAL",
                 refine_intrinsics=opt.refine_intrinsics and k == 1,
-                refine_distortion=opt.refine_distortion,
+                refine_distortion=refine,
             )
-            if opt.refine_distortion:
+            if refine:
                 self._adopt_distortion()
             self._filter(frames)
         self._rescale()
@@ -809,10 +894,32 @@ class _SegmentMapper:
 
         params = np.asarray(self.rec.cameras[1].params, np.float64)
         old = self.ctx.camera
+        given = self.ctx.calibration.dist
+        shift, unfolded = lens_shift_px(old.K, params[4:], old.width, old.height, given)
+        limit = _LENS_MAX_SHIFT * float(np.hypot(old.width, old.height))
+        if not unfolded or shift > limit:
+            self._refuse_lens(
+                f"the refined distortion {'folds the frame' if not unfolded else 'moves'}"
+                + ("" if not unfolded else f" a pixel by {shift:.0f} px (limit {limit:.0f})")
+                + f" at {len(self.order)} frames; the segment keeps the lens it had"
+            )
+            return
         self.ctx.camera = cam = Camera(old.K, params[4:], old.width, old.height)
         self.ctx.undistorted = [cam.undistort_pixels(f.keypoints) for f in self.ctx.features]
         self.ctx.refresh_undistorted()
         self.distortion = tuple(float(d) for d in params[4:])
+        self.distortion_shift_px = shift
+
+    def _refuse_lens(self, why: str) -> None:
+        """Put the shared camera's lens back and bundle-adjust the segment with it; no
+        further refinement in this segment."""
+        self.lens_refused = why
+        self.rec.cameras[1] = colmap_camera(self.ctx.camera)
+        self._bundle_adjust(
+            sorted(self.order),
+            const=[self.initial_pair[0]],
+            max_iterations=self.ctx.options.global_ba_max_iterations,
+        )
 
     # -- result --------------------------------------------------------------------------
     def result(self, end_reason: str) -> Segment:
@@ -860,6 +967,8 @@ class _SegmentMapper:
             point_first_frame=self.first_frame_of_track[tids].copy(),
             reprojection_rms_px=rms,
             distortion=self.distortion,
+            distortion_shift_px=self.distortion_shift_px,
+            lens_refused=self.lens_refused,
         )
 
 
@@ -882,11 +991,13 @@ class _Context:
     options: SequenceOptions
     poses: np.ndarray | None  # (N, 4, 4) T_world_from_cam ground truth, metric
     image_bgr: Callable[[int], np.ndarray | None]
+    calibration: Any = field(init=False)  # the camera as given (`camera` takes refined lenses)
     offsets: np.ndarray = field(init=False)
     und_flat: np.ndarray = field(init=False)
     taken: np.ndarray = field(init=False)  # (N,) registered in an earlier segment
 
     def __post_init__(self) -> None:
+        self.calibration = self.camera
         self.taken = np.zeros(len(self.features), bool)
         self.offsets = np.concatenate([[0], np.cumsum([len(f) for f in self.features])])
         self.refresh_undistorted()
@@ -947,8 +1058,8 @@ def reconstruct_sequence_model(
         options: :class:`SequenceOptions`.
         progress: called as ``progress(stage, done, total)``.
     """
-    opt = options or SequenceOptions()
     cam = camera if camera is not None else scene.camera
+    opt = (options or SequenceOptions()).resolved(cam)
     n = len(scene)
     if n < 2:
         raise ReconstructionError(f"a sequence needs at least 2 frames, the scene has {n}")
@@ -1054,6 +1165,11 @@ def reconstruct_sequence_model(
         wall_s=time.perf_counter() - wall0,
         time_s=times,
         timestamps=timestamps,
+        settings={
+            "first_octave": opt.features.first_octave,
+            "refine_distortion": opt.refine_distortion,
+            "overlap": opt.overlap,
+        },
     )
     gt = scene.poses
     main = report.main

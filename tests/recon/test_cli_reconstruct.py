@@ -283,3 +283,31 @@ def test_three_frames_or_more_make_one_model_unless_pairs_are_asked_for(tmp_path
     # an existing recording elsewhere is kept, before any work
     assert_one_line_error(run(folder, "--out", tmp_path / "m2", "--rerun", rrd), "already exists")
     assert not (tmp_path / "m2").exists()
+
+
+def test_sequence_choices_reach_the_report(tmp_path):
+    """sequence.json's settings: by default SIFT from octave -1 on the corridor's 640 px frames
+    and its camera's lens kept (the rendered camera's file gives k1 = -0.05, k2 = 0.01, a
+    measured distortion); --first-octave and --refine-distortion override each. The pairs
+    mode's default octave stays -1."""
+    datasets = pytest.importorskip("quadavoid.datasets")
+    folder = tmp_path / "corridor"
+    datasets.synthesize(datasets.load_world("empty"), folder, frames=6)
+    docs = {}
+    runs = {"auto": [], "octave": ["--first-octave", "0"], "lens": ["--refine-distortion"]}
+    for name, flags in runs.items():
+        result = run(folder, *flags, "--out", tmp_path / name, "--json")
+        assert result.exit_code == 0, result.stderr
+        docs[name] = json.loads(result.stdout)
+        on_disk = json.loads((tmp_path / name / "sequence.json").read_text())
+        assert on_disk["settings"] == docs[name]["settings"]
+        assert docs[name]["registered"] == 6
+    settings = {k: (d["settings"]["first_octave"], d["settings"]["refine_distortion"])
+                for k, d in docs.items()}  # fmt: skip
+    assert settings == {"auto": (-1, False), "octave": (0, False), "lens": (-1, True)}
+    assert docs["auto"]["refined_distortion"] is None
+    k1 = docs["lens"]["refined_distortion"][0]  # refined from the file's lens (measured -0.060)
+    assert abs(k1 + 0.05) < 0.02 and docs["lens"]["distortion_shift_px"] < 10
+    pairs = run(folder, "--frames", "0:1", "--json")
+    assert pairs.exit_code == 0, pairs.stderr
+    assert json.loads(pairs.stdout)["options"]["first_octave"] == -1

@@ -186,10 +186,11 @@ def _corridor_through_a_lens(tmp_path):
 @pytest.mark.slow
 def test_refine_distortion_finds_the_lens_the_calibration_missed(tmp_path, monkeypatch):
     """Frames rendered through a lens with k1 = −0.05 but given as a distortion-free camera:
-    the model bends (the scale drifts); refining the distortion in the global BA finds k1
-    and takes the trajectory back to the truth. Focal length and principal point stay."""
+    with the lens held (refine_distortion=False) the model bends (the scale drifts); the
+    default refines a distortion-free camera's lens, finds k1 and takes the trajectory back
+    to the truth. Focal length and principal point stay."""
     scene, cam = _corridor_through_a_lens(tmp_path)
-    plain = reconstruct_sequence_model(scene, options=SequenceOptions())
+    plain = reconstruct_sequence_model(scene, options=SequenceOptions(refine_distortion=False))
     sizes = []  # the segment's size at each lens refinement while it grew
     lens_ba = sfm._SegmentMapper.lens_ba
 
@@ -199,8 +200,12 @@ def test_refine_distortion_finds_the_lens_the_calibration_missed(tmp_path, monke
         return ran
 
     monkeypatch.setattr(sfm._SegmentMapper, "lens_ba", spy)
-    refined = reconstruct_sequence_model(scene, options=SequenceOptions(refine_distortion=True))
+    refined = reconstruct_sequence_model(scene, options=SequenceOptions())
+    assert refined.to_dict()["settings"]["refine_distortion"] is True
+    assert plain.to_dict()["settings"]["refine_distortion"] is False
     assert plain.main.distortion is None and plain.to_dict()["refined_distortion"] is None
+    assert refined.main.lens_refused is None
+    assert 15 < refined.to_dict()["distortion_shift_px"] < 40  # k1 −0.05 at 640 × 480
     k1, k2, p1, p2 = refined.main.distortion
     assert abs(k1 + 0.05) < 0.01 and max(abs(p1), abs(p2)) < 2e-3
     assert refined.to_dict()["refined_distortion"] == [k1, k2, p1, p2]
@@ -214,6 +219,59 @@ def test_refine_distortion_finds_the_lens_the_calibration_missed(tmp_path, monke
     np.testing.assert_allclose(sparse.params[:2], cam.K[[0, 1], [0, 1]])  # f kept
     # the lens was refined while the map grew: at 6 frames, then at each 1.5x growth
     assert sizes == [6, 9, 14]
+
+
+def test_choices_left_to_the_data_follow_the_camera():
+    """SIFT's first octave by the frames' size, the lens refined only for a camera without
+    distortion (a calibration that measured it is kept), pycolmap's octave ours; explicit
+    choices stand."""
+    from quadavoid.calib import Camera
+    from quadavoid.recon.features import FeatureOptions
+
+    K = np.array([[707.0, 0.0, 601.9], [0.0, 707.0, 183.1], [0.0, 0.0, 1.0]])
+    wide, small = Camera(K, np.zeros(0), 1226, 370), Camera(K, np.zeros(4), 640, 480)
+    lens = Camera(K, np.array([-0.2, 0.05, 0.0, 0.0]), 1226, 370)
+    auto = SequenceOptions()
+    assert auto.features.first_octave is None and auto.refine_distortion is None
+    r = auto.resolved(wide)
+    assert (r.features.first_octave, r.pycolmap_first_octave, r.refine_distortion) == (0, 0, True)
+    r = auto.resolved(small)
+    assert (r.features.first_octave, r.pycolmap_first_octave, r.refine_distortion) == (-1, -1, True)
+    assert auto.resolved(lens).refine_distortion is False
+    assert SequenceOptions(refine_intrinsics=True).resolved(wide).refine_distortion is False
+    fixed = SequenceOptions(
+        features=FeatureOptions(first_octave=-1), refine_distortion=False, pycolmap_first_octave=0
+    ).resolved(wide)
+    assert (fixed.features.first_octave, fixed.pycolmap_first_octave) == (-1, 0)
+    assert fixed.refine_distortion is False
+    assert SequenceOptions(refine_distortion=True).resolved(lens).refine_distortion is True
+
+
+def test_lens_shift_measures_the_distortion_over_the_frame():
+    """The largest displacement a lens gives a point of the frame (at a corner for radial
+    distortion: f k1 r³ for k1 alone) and whether it folds the frame."""
+    K = np.array([[500.0, 0.0, 319.5], [0.0, 500.0, 239.5], [0.0, 0.0, 1.0]])
+    shift, unfolded = sfm.lens_shift_px(K, np.zeros(4), 640, 480)
+    assert shift < 1e-9 and unfolded
+    r = np.hypot(319.5, 239.5) / 500.0  # the corners' normalized radius
+    shift, unfolded = sfm.lens_shift_px(K, np.array([-0.05, 0.0, 0.0, 0.0]), 640, 480)
+    assert unfolded and shift == pytest.approx(500.0 * 0.05 * r**3, rel=1e-9)
+    # k1 = -1.5: r (1 + k1 r²) turns back before the corners (at r = 0.47)
+    assert sfm.lens_shift_px(K, np.array([-1.5, 0.0, 0.0, 0.0]), 640, 480)[1] is False
+
+
+@pytest.mark.slow
+def test_a_refined_lens_past_the_limit_is_refused(tmp_path, monkeypatch):
+    """The k1 = −0.05 corridor's lens moves its corners by ~22 px; with the limit at 1 % of
+    the diagonal (8 px) every refinement is refused: the segment keeps the calibration's lens,
+    says why, and still registers every frame."""
+    scene, _ = _corridor_through_a_lens(tmp_path)
+    monkeypatch.setattr(sfm, "_LENS_MAX_SHIFT", 0.01)
+    doc = reconstruct_sequence_model(scene).to_dict()
+    assert doc["registered"] == 16 and len(doc["segments"]) == 1
+    assert doc["refined_distortion"] is None and doc["distortion_shift_px"] is None
+    assert "moves a pixel by" in doc["lens_refused"] and "(limit 8)" in doc["lens_refused"]
+    assert doc["segments"][0]["lens_refused"] == doc["lens_refused"]
 
 
 @pytest.mark.slow
