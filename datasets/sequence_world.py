@@ -686,6 +686,24 @@ def real_scene_from_model(
     )
 
 
+def flight_model_options(**overrides: Any) -> Any:
+    """The :class:`~quadavoid.recon.sfm.SequenceOptions` a real scene's model is built with
+    when it is reconstructed for flights: SIFT from the doubled image (octave -1) and the
+    calibration's lens, whatever the frames' size and camera. The world is the model itself
+    (vision and judge sets are its tracks), so what a flight needs of it is points, not metric
+    accuracy: octave -1 gives KITTI 07's chunk 7 265 tracks against 2 679 at octave 0. The
+    README's real-scene figures were measured on this model; on KITTI the same 30 missions
+    drawn on the model with the lens refined gave fuzzy-plus 27/30 with no collision (3 time
+    out), and on the octave-0 one 26/30 with 3 collisions (README, "Avoidance on real
+    captured scenes")."""
+    from quadavoid.recon.features import FeatureOptions
+    from quadavoid.recon.sfm import SequenceOptions
+
+    kw: dict[str, Any] = {"features": FeatureOptions(first_octave=-1), "refine_distortion": False}
+    kw.update(overrides)
+    return SequenceOptions(**kw)
+
+
 def load_real_scene(
     path: str | os.PathLike[str],
     *,
@@ -695,29 +713,30 @@ def load_real_scene(
     progress: Any = None,
 ) -> RealScene:
     """A :class:`RealScene` from the output folder of ``reconstruct --mode sequence`` (its
-    ``sparse/``) or from a dataset folder, reconstructed here (minutes for 60 frames)."""
+    ``sparse/``) or from a dataset folder, reconstructed here with
+    :func:`flight_model_options` (a minute for 60 frames)."""
     from quadavoid.deps import import_pycolmap
 
     root = Path(path)
     if not root.is_dir():
         raise DatasetError(f"real scene folder not found: {root}")
     sparse = root / "sparse"
-    camera = None
     if (sparse / "cameras.bin").is_file() or (sparse / "cameras.txt").is_file():
         rec = import_pycolmap().Reconstruction(os.fspath(sparse))
     else:
         from quadavoid.datasets.readers import load_scene
-        from quadavoid.recon.sfm import SequenceOptions, reconstruct_sequence_model
+        from quadavoid.recon.sfm import reconstruct_sequence_model
 
         scene = load_scene(root)
         report = reconstruct_sequence_model(
-            scene, options=SequenceOptions(baseline_m=baseline_m), progress=progress
+            scene, options=flight_model_options(baseline_m=baseline_m), progress=progress
         )
         if report.main is None:
             raise DatasetError(f"{root}: the sequence does not reconstruct")
-        rec, camera = report.main.reconstruction, scene.camera
+        # its camera, as sparse/ holds it: the lens the bundle adjustment refined, if it did
+        rec = report.main.reconstruction
     return real_scene_from_model(
-        rec, camera=camera, options=options, name=root.name, source=str(root), scale=scale
+        rec, options=options, name=root.name, source=str(root), scale=scale
     )
 
 

@@ -50,7 +50,8 @@ def _model_code_key(frames: int | None) -> str:
 
 def _cached_model(request, name: str, dataset_dir: Path, frames: int | None = None) -> Path:
     from quadavoid.datasets.readers import load_scene
-    from quadavoid.recon.sfm import SequenceOptions, reconstruct_sequence_model
+    from quadavoid.datasets.sequence_world import flight_model_options
+    from quadavoid.recon.sfm import reconstruct_sequence_model
 
     key = f"{name}-{_model_code_key(frames)}"
     cache = getattr(request.config, "cache", None)  # absent under -p no:cacheprovider
@@ -66,7 +67,8 @@ def _cached_model(request, name: str, dataset_dir: Path, frames: int | None = No
             scene = load_scene(dataset_dir)
             if frames is not None:
                 scene = dataclasses.replace(scene, frames=scene.frames[:frames])
-            reconstruct_sequence_model(scene, options=SequenceOptions(out_dir=folder, force=True))
+            options = flight_model_options(out_dir=folder, force=True)
+            reconstruct_sequence_model(scene, options=options)
     return folder
 
 
