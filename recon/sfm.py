@@ -81,7 +81,7 @@ class SequenceOptions:
     # p1, p2 from zero. None (the default) refines when the camera has no distortion: a
     # projection matrix of "rectified" frames, or a bare K, states an ideal lens that nothing
     # measured on these images, while a calibration that measured distortion is kept. On
-    # KITTI 07's rectified frames it finds k1 ≈ +0.03 (about 8 px at the corners): with the
+    # KITTI 07's rectified frames it finds k1 ≈ +0.03 (15 px at the corners): with the
     # lens held ideal the best fit of the observations, even started from the true poses,
     # drifts 28 % in scale through the turn (pycolmap's mapper as well); refined, 1.4 %.
     refine_distortion: bool | None = None
@@ -176,7 +176,7 @@ class SequenceOptions:
         octave = self.features.octave_for(camera.width, camera.height)
         refine = self.refine_distortion
         if refine is None:
-            refine = not self.refine_intrinsics and not np.any(np.asarray(camera.dist))
+            refine = not self.refine_intrinsics and not camera.has_distortion
         return replace(
             self,
             features=replace(self.features, first_octave=octave),
@@ -898,10 +898,13 @@ class _SegmentMapper:
         shift, unfolded = lens_shift_px(old.K, params[4:], old.width, old.height, given)
         limit = _LENS_MAX_SHIFT * float(np.hypot(old.width, old.height))
         if not unfolded or shift > limit:
+            what = "folds the frame" if not unfolded else (
+                f"puts a point of the frame {shift:.0f} px from where the calibration's lens"
+                f" does (limit {limit:.0f})"
+            )  # fmt: skip
             self._refuse_lens(
-                f"the refined distortion {'folds the frame' if not unfolded else 'moves'}"
-                + ("" if not unfolded else f" a pixel by {shift:.0f} px (limit {limit:.0f})")
-                + f" at {len(self.order)} frames; the segment keeps the lens it had"
+                f"the refined distortion {what}, at {len(self.order)} frames; the segment keeps"
+                " the lens it had"
             )
             return
         self.ctx.camera = cam = Camera(old.K, params[4:], old.width, old.height)

@@ -262,7 +262,7 @@ def test_lens_shift_measures_the_distortion_over_the_frame():
 
 @pytest.mark.slow
 def test_a_refined_lens_past_the_limit_is_refused(tmp_path, monkeypatch):
-    """The k1 = −0.05 corridor's lens moves its corners by ~22 px; with the limit at 1 % of
+    """The k1 = −0.05 corridor's lens moves its corners by 22 px; with the limit at 1 % of
     the diagonal (8 px) every refinement is refused: the segment keeps the calibration's lens,
     says why, and still registers every frame."""
     scene, _ = _corridor_through_a_lens(tmp_path)
@@ -270,7 +270,7 @@ def test_a_refined_lens_past_the_limit_is_refused(tmp_path, monkeypatch):
     doc = reconstruct_sequence_model(scene).to_dict()
     assert doc["registered"] == 16 and len(doc["segments"]) == 1
     assert doc["refined_distortion"] is None and doc["distortion_shift_px"] is None
-    assert "moves a pixel by" in doc["lens_refused"] and "(limit 8)" in doc["lens_refused"]
+    assert "px from where the calibration's lens does (limit 8)" in doc["lens_refused"]
     assert doc["segments"][0]["lens_refused"] == doc["lens_refused"]
 
 
