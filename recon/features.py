@@ -44,8 +44,9 @@ class FeatureOptions:
 # object) the sequence model's rotation error median is 0.14° from -1 and 0.45° from 0. On
 # KITTI (1226 × 370) octave 0 registers the same 60/60 frames, 3× faster, and with the lens
 # refined its trajectory is better (ATE 0.043 m against 0.069 m; drift 1.4 % against 3.6 %).
-# The threshold lies between those two sizes (and EuRoC's 752 × 480); README, "Sequence
-# model".
+# On VGG's Merton College I (1024 × 768, 3 views) octave 0 gives the same rotations (0.35°
+# against 0.34°) 12× faster. The threshold lies between the small frames (templeRing's,
+# EuRoC's 752 px) and the large (Merton's, KITTI's); README, "quadavoid reconstruct".
 OCTAVE_0_MIN_SIDE_PX = 1000
 
 
