@@ -2,18 +2,19 @@
 
     OPENBLAS_NUM_THREADS=1 python benchmarks/bench_sequence.py [--data DIR] [--out DIR]
         [--first-octave -1|0] [--refine-distortion | --fixed-distortion]
-        [--pycolmap-refine-distortion]
+        [--pycolmap-first-octave -1|0] [--pycolmap-refine-distortion]
 
 Both run on one thread (BLAS, OpenCV and pycolmap), on the same images and the same
 calibration. Our defaults are the sequence mode's: SIFT's first octave by frame size (0 on
-KITTI's 1226 px frames) and the lens distortion refined when the camera has none. pycolmap's
-SIFT starts at our octave, and its mapper keeps the calibration's PINHOLE camera fixed (the
-protocol of the reference measurements); ``--pycolmap-refine-distortion`` also runs it with the
-same distortion terms refined. It matches sequentially with the same overlap. The last line
-printed is one JSON object: ``ate_rmse_m``, ``pycolmap_ate_rmse_m``,
-``wall_s``, ``pycolmap_wall_s``, ``ate_ratio`` (ours / pycolmap's), ``speed_ratio`` (our wall
-time / pycolmap's) and the rest of both reports. The machine's load average is recorded: the
-ratios, measured in the same run, are what compare.
+KITTI's 1226 px frames) and the lens distortion refined when the camera has none. pycolmap runs
+the protocol of the reference measurements whatever our settings: SIFT from octave 0
+(``--pycolmap-first-octave``), its mapper keeping the calibration's PINHOLE camera fixed; at
+octave -1 its mapper does much worse on this chunk (ATE 3.17 m), which would flatter us.
+``--pycolmap-refine-distortion`` also runs it with the same distortion terms refined. Both
+match sequentially with the same overlap. The last line printed is one JSON object:
+``ate_rmse_m``, ``pycolmap_ate_rmse_m``, ``wall_s``, ``pycolmap_wall_s``, ``ate_ratio`` (ours /
+pycolmap's), ``speed_ratio`` (our wall time / pycolmap's) and the rest of both reports. The
+machine's load average is recorded: the ratios, measured in the same run, are what compare.
 """
 
 from __future__ import annotations
@@ -69,6 +70,13 @@ def main() -> None:
         help="our BA keeps the calibration's distortion",
     )
     ap.add_argument(
+        "--pycolmap-first-octave",
+        type=int,
+        choices=(-1, 0),
+        default=0,
+        help="pycolmap's SIFT's first octave (default 0, the reference protocol)",
+    )
+    ap.add_argument(
         "--pycolmap-refine-distortion",
         action="store_true",
         help="also run pycolmap's mapper refining the same distortion terms (its extra"
@@ -83,6 +91,7 @@ def main() -> None:
             features=FeatureOptions(first_octave=args.first_octave),  # None: by frame size
             refine_distortion=args.refine_distortion,
             check_pycolmap=True,
+            pycolmap_first_octave=args.pycolmap_first_octave,
             out_dir=out,
             force=True,
             num_threads=1,
@@ -116,7 +125,7 @@ def main() -> None:
         "load_average_after": list(os.getloadavg()),
     }
     if args.pycolmap_refine_distortion:
-        result.update(_pycolmap_refined(scene, doc["settings"]["first_octave"]))
+        result.update(_pycolmap_refined(scene, args.pycolmap_first_octave))
     if result["ate_rmse_m"] is not None and pc.get("ate_rmse_m"):
         result["ate_ratio"] = result["ate_rmse_m"] / pc["ate_rmse_m"]
     result["speed_ratio"] = doc["wall_s"] / pc["wall_s"] if pc.get("wall_s") else None
